@@ -1,0 +1,146 @@
+use glam::{UVec2, Vec3, Vec3A};
+use obvhs::{BvhBuildParams, cwbvh::CwBvh, ray::RayHit, triangle::Triangle};
+
+use crate::accel::WatertightRay;
+use crate::math::Aabb;
+
+/// The bottom level: an 8-wide BVH over one mesh's triangles in object space.
+#[derive(Clone, Debug)]
+pub struct MeshBvh {
+    bvh: CwBvh,
+    /// Triangle corners in BVH leaf order.
+    corners: Vec<[Vec3A; 3]>,
+    /// Original triangle index of each entry of `corners`.
+    original: Vec<u32>,
+    bounds: Aabb,
+}
+
+impl MeshBvh {
+    /// Builds the BVH of the triangles `triangles` over `positions` (object space, metres).
+    /// Triangles must be non-degenerate (the loader guarantees it).
+    #[must_use]
+    pub fn new(positions: &[Vec3], triangles: &[[u32; 3]], params: BvhBuildParams) -> Self {
+        let tris: Vec<Triangle> = triangles
+            .iter()
+            .map(|t| {
+                let [v0, v1, v2] = t.map(|i| Vec3A::from(positions[i as usize]));
+                Triangle { v0, v1, v2 }
+            })
+            .collect();
+        let bounds =
+            Aabb::from_points(tris.iter().flat_map(|t| [t.v0, t.v1, t.v2].map(Vec3::from)));
+        if tris.is_empty() {
+            return MeshBvh {
+                bvh: CwBvh::default(),
+                corners: Vec::new(),
+                original: Vec::new(),
+                bounds,
+            };
+        }
+        let bvh =
+            obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, params, &mut Default::default());
+        let original: Vec<u32> = bvh.primitive_indices.clone();
+        let corners = original
+            .iter()
+            .map(|&i| {
+                let t = &tris[i as usize];
+                [t.v0, t.v1, t.v2]
+            })
+            .collect();
+        MeshBvh {
+            bvh,
+            corners,
+            original,
+            bounds,
+        }
+    }
+
+    /// Object-space bounds of the mesh.
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Number of triangles.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.corners.len()
+    }
+
+    /// True when the mesh has no triangles.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.corners.is_empty()
+    }
+
+    /// Closest hit of the object-space ray `origin + t · dir` with `t` in (0, `t_max`]:
+    /// `(t, original triangle, b1, b2)`.
+    #[must_use]
+    pub fn intersect(&self, origin: Vec3A, dir: Vec3A, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+        if self.is_empty() {
+            return None;
+        }
+        let wt = WatertightRay::new(origin, dir);
+        let ray = obvhs::ray::Ray::new(origin, dir, 0.0, t_max);
+        let mut hit = RayHit::none();
+        let mut bary = (0.0, 0.0);
+        self.bvh.ray_traverse(ray, &mut hit, |r, slot| {
+            let [p0, p1, p2] = self.corners[slot];
+            match wt.intersect(p0, p1, p2, 0.0, r.tmax) {
+                Some((t, b1, b2)) => {
+                    bary = (b1, b2);
+                    t
+                }
+                None => f32::INFINITY,
+            }
+        });
+        // `bary` belongs to the last accepted (closest) candidate: the traversal shortens
+        // the ray on every accepted hit, so any later candidate must be closer.
+        (hit.t < t_max).then(|| {
+            (
+                hit.t,
+                self.original[hit.primitive_id as usize],
+                bary.0,
+                bary.1,
+            )
+        })
+    }
+
+    /// True when some triangle is hit with `t` in (0, `t_max`).
+    #[must_use]
+    pub fn occluded(&self, origin: Vec3A, dir: Vec3A, t_max: f32) -> bool {
+        if self.is_empty() {
+            return false;
+        }
+        let wt = WatertightRay::new(origin, dir);
+        let ray = obvhs::ray::Ray::new(origin, dir, 0.0, t_max);
+        !self.bvh.ray_traverse_miss(ray, |_, slot| {
+            let [p0, p1, p2] = self.corners[slot];
+            match wt.intersect(p0, p1, p2, 0.0, t_max) {
+                Some((t, _, _)) if t < t_max => t,
+                _ => f32::INFINITY,
+            }
+        })
+    }
+
+    /// Calls `f(original triangle, corners)` for every triangle whose leaf box overlaps the
+    /// object-space box `query` (a superset of the overlapping triangles).
+    pub fn for_each_candidate(&self, query: &Aabb, mut f: impl FnMut(u32, [Vec3A; 3])) {
+        if self.is_empty() {
+            return;
+        }
+        let q = query.to_obvhs();
+        let mut state = self.bvh.new_traversal(Vec3A::ZERO);
+        let mut node;
+        obvhs::traverse!(
+            self.bvh,
+            node,
+            state,
+            node.intersect_aabb(&q, state.oct_inv4),
+            {
+                let slot = state.primitive_id as usize;
+                f(self.original[slot], self.corners[slot]);
+            }
+        );
+    }
+}

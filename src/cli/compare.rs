@@ -1,0 +1,93 @@
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+
+/// Arguments of `raymap compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Candidate image (linear EXR).
+    candidate: PathBuf,
+    /// Reference image (linear EXR) of the same size.
+    reference: PathBuf,
+    /// AOV EXR (depth, P, N) for the edge band [default: aov.exr beside the reference, if
+    /// present].
+    #[arg(long)]
+    aov: Option<PathBuf>,
+    /// Edge band radius in pixels.
+    #[arg(long, default_value_t = 3)]
+    band: usize,
+    /// ε in the relative-MSE denominator (r² + ε).
+    #[arg(long, default_value_t = 0.01)]
+    eps: f64,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: CompareArgs) -> anyhow::Result<()> {
+    if a.eps.is_nan() || a.eps <= 0.0 {
+        anyhow::bail!("--eps must be > 0");
+    }
+    let r =
+        raymap::image::compare_files(&a.candidate, &a.reference, a.aov.as_deref(), a.band, a.eps)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).context("serialising comparison")?
+        );
+        return Ok(());
+    }
+    let c = &r.comparison;
+    println!("candidate {}", a.candidate.display());
+    println!(
+        "reference {} ({}x{})",
+        a.reference.display(),
+        c.width,
+        c.height
+    );
+    if c.nonfinite_candidate_pixels > 0 {
+        println!(
+            "WARNING: {} candidate pixels non-finite (counted as 0)",
+            c.nonfinite_candidate_pixels
+        );
+    }
+    match &r.aov {
+        Some(p) => println!(
+            "edge band: within {} px of a geometric edge ({})",
+            a.band,
+            p.display()
+        ),
+        None => println!("(no AOV file: edge-band metrics skipped)"),
+    }
+    println!(
+        "{:<9} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}",
+        "region", "pixels", "rmse", "rel_mse", "rel_rmse", "lum_c", "lum_r", "lum_ratio"
+    );
+    let regions = [
+        ("all", Some(&c.regions.all)),
+        ("edge", c.regions.edge.as_ref()),
+        ("non_edge", c.regions.non_edge.as_ref()),
+    ];
+    for (name, m) in regions {
+        let Some(m) = m else { continue };
+        println!(
+            "{:<9} {:>7} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>9.4}",
+            name,
+            m.pixels,
+            m.rmse,
+            m.rel_mse,
+            m.rel_rmse,
+            m.lum_candidate,
+            m.lum_reference,
+            m.lum_ratio
+        );
+    }
+    if let Some(n) = &r.reference_noise {
+        println!(
+            "reference noise floor (estimated, whole image): rmse {:.5} rel_mse {:.5}",
+            n.rmse, n.rel_mse
+        );
+    }
+    Ok(())
+}

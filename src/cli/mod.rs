@@ -1,0 +1,37 @@
+//! Argument parsing and the subcommands of the `raymap` binary.
+
+mod compare;
+mod info;
+mod options;
+mod progress;
+mod render;
+
+use clap::{Parser, Subcommand};
+
+/// raymap: global illumination with ray maps.
+#[derive(Debug, Parser)]
+#[command(name = "raymap", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print what the loader sees in a glTF scene.
+    Info(info::InfoArgs),
+    /// Render a scene to an EXR (linear) or PNG (tone-mapped sRGB) image.
+    Render(render::RenderArgs),
+    /// Compare a candidate EXR with a reference EXR (RMSE, relative MSE, luminance ratio,
+    /// overall and inside an edge band).
+    Compare(compare::CompareArgs),
+}
+
+/// Runs the parsed command.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Info(a) => info::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Compare(a) => compare::run(a),
+    }
+}

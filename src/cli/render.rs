@@ -1,0 +1,159 @@
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Args;
+
+use raymap::image::{ToneMap, ToneMapOptions, write_image};
+use raymap::load::{LoadOptions, load_scene};
+use raymap::render::{PreparedScene, RenderSettings, render_image};
+
+use super::options::SharedOptions;
+use super::progress;
+
+/// Arguments of `raymap render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// glTF scene (.gltf or .glb).
+    scene_file: PathBuf,
+    /// Output image: .exr (linear f32 RGB) or .png (exposure, tone map, sRGB).
+    #[arg(short, long, default_value = "render.png")]
+    output: PathBuf,
+    #[command(flatten)]
+    shared: SharedOptions,
+    /// PNG exposure in stops (radiance × 2^EV before tone mapping).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    exposure: f32,
+    /// PNG tone map.
+    #[arg(long, value_enum, default_value_t = ToneMapArg::Clamp)]
+    tonemap: ToneMapArg,
+    /// Print a JSON summary (timings, settings) on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ToneMapArg {
+    /// Clip to [0, 1].
+    Clamp,
+    /// c / (1 + c).
+    Reinhard,
+    /// ACES filmic (Narkowicz fit).
+    Aces,
+}
+
+pub fn run(a: RenderArgs) -> anyhow::Result<()> {
+    let tone = ToneMapOptions {
+        exposure_ev: a.exposure,
+        tone_map: match a.tonemap {
+            ToneMapArg::Clamp => ToneMap::Clamp,
+            ToneMapArg::Reinhard => ToneMap::Reinhard,
+            ToneMapArg::Aces => ToneMap::Aces,
+        },
+    };
+    if !a.exposure.is_finite() {
+        anyhow::bail!("--exposure must be a finite number of stops");
+    }
+    // Refuse an unsupported output before doing any work.
+    raymap::image::check_output_path(&a.output)?;
+    let s = &a.shared;
+
+    let t0 = Instant::now();
+    let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    for w in &scene.info.warnings {
+        eprintln!("warning: {w}");
+    }
+    let load_s = t0.elapsed().as_secs_f64();
+
+    let aspect_hint = scene
+        .cameras
+        .get(s.camera.unwrap_or(0))
+        .and_then(|c| c.aspect_ratio)
+        .unwrap_or(1.0);
+    let height = s
+        .height
+        .unwrap_or_else(|| ((s.width as f32 / aspect_hint).round() as u32).max(1));
+    let settings = RenderSettings {
+        width: s.width,
+        height,
+        spp: s.spp,
+        seed: s.seed,
+        max_depth: s.max_depth,
+    };
+    settings.validate()?;
+    let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
+
+    let (image, stats, build_s) = s.with_pool(|| {
+        let t = Instant::now();
+        let prepared = PreparedScene::new(scene);
+        let build_s = t.elapsed().as_secs_f64();
+        if prepared.lights.is_empty() {
+            eprintln!("warning: the scene has no light; the image will be black");
+        }
+        let bar = progress::bar(
+            u64::from(settings.width) * u64::from(settings.height),
+            "px",
+            s.quiet,
+        );
+        let (image, stats) = render_image(&prepared, &camera, &settings, &|done| {
+            if let Some(b) = &bar {
+                b.set_position(done);
+            }
+        });
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        (image, stats, build_s)
+    })?;
+
+    let t = Instant::now();
+    write_image(&a.output, &image, &tone)
+        .with_context(|| format!("writing {}", a.output.display()))?;
+    let write_s = t.elapsed().as_secs_f64();
+
+    let threads = s
+        .threads
+        .map_or_else(rayon::current_num_threads, |t| t as usize);
+    let mrays = stats.samples as f64 / stats.render_s / 1e6;
+    if !s.quiet {
+        eprintln!(
+            "rendered {}x{} at {} spp in {:.2} s ({:.2} M camera samples/s, {} threads); load {:.2} s, BVH {:.3} s, write {:.3} s -> {}",
+            settings.width,
+            settings.height,
+            settings.spp,
+            stats.render_s,
+            mrays,
+            threads,
+            load_s,
+            build_s,
+            write_s,
+            a.output.display()
+        );
+        if stats.nonfinite_samples > 0 {
+            eprintln!(
+                "warning: {} non-finite samples were dropped",
+                stats.nonfinite_samples
+            );
+        }
+    }
+    if a.json {
+        let summary = serde_json::json!({
+            "output": a.output,
+            "width": settings.width,
+            "height": settings.height,
+            "spp": settings.spp,
+            "seed": settings.seed,
+            "max_depth": settings.max_depth,
+            "threads": threads,
+            "load_s": load_s,
+            "build_s": build_s,
+            "render_s": stats.render_s,
+            "write_s": write_s,
+            "samples": stats.samples,
+            "nonfinite_samples": stats.nonfinite_samples,
+            "mean_luminance": image.mean_luminance(),
+        });
+        println!("{summary:#}");
+    }
+    Ok(())
+}

@@ -1,0 +1,248 @@
+//! EXR input: all channels of the first layer as `f32`, or its RGB radiance as an
+//! [`Image`].
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use exr::prelude::traits::*;
+use exr::prelude::{FlatSamples, Vec2};
+
+use super::{Image, ImageError};
+
+/// Decoded EXR channels: name → `width × height` samples (row-major, top row first) in
+/// the file's units (colour: linear radiance, W·sr⁻¹·m⁻²).
+pub type Channels = BTreeMap<String, Vec<f32>>;
+
+/// Every channel of the first (valid) layer of the EXR file at `path`, as
+/// `(width, height, name → samples)`. Samples are row-major, top row first, converted to
+/// `f32` (from `f16` exactly, from `u32` by rounding to nearest `f32`). Channel names are
+/// kept in full, e.g. `R`, `depth`, `P.X`, `beauty.R`. Values keep their file units (for
+/// colour channels: linear radiance, W·sr⁻¹·m⁻²).
+///
+/// Fails with [`ImageError::Io`] if the file cannot be opened, [`ImageError::Exr`] if it
+/// is not a readable flat EXR or has sub-sampled channels.
+pub fn read_exr_channels(path: &Path) -> Result<(usize, usize, Channels), ImageError> {
+    let exr_err = |message: String| ImageError::Exr {
+        path: path.to_path_buf(),
+        message,
+    };
+    // Open ourselves first so a missing file is an I/O error, not a decoder message.
+    let file = std::fs::File::open(path).map_err(|source| ImageError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let image = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::BufReader::new(file))
+        .map_err(|e| exr_err(e.to_string()))?;
+    let layer = image.layer_data;
+    let (width, height) = (layer.size.x(), layer.size.y());
+    let n = width * height;
+    let mut out = BTreeMap::new();
+    for ch in &layer.channel_data.list {
+        let name = ch.name.to_string();
+        if ch.sampling != Vec2(1, 1) {
+            return Err(exr_err(format!(
+                "channel {name} is sub-sampled ({}x{}), which is not supported",
+                ch.sampling.x(),
+                ch.sampling.y()
+            )));
+        }
+        let values: Vec<f32> = match &ch.sample_data {
+            FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
+            FlatSamples::F32(v) => v.clone(),
+            FlatSamples::U32(v) => v.iter().map(|&u| u as f32).collect(),
+        };
+        if values.len() != n {
+            return Err(exr_err(format!(
+                "channel {name} has {} samples, expected {width}x{height}",
+                values.len()
+            )));
+        }
+        out.insert(name, values);
+    }
+    Ok((width, height, out))
+}
+
+/// Finds channel `c` as compare.py does: the exact name, else the first name (in sorted
+/// order) whose last `.`-separated component is `c` (e.g. `beauty.R`).
+fn find_channel<'a>(channels: &'a Channels, c: &str) -> Option<&'a [f32]> {
+    if let Some(v) = channels.get(c) {
+        return Some(v);
+    }
+    channels
+        .iter()
+        .find(|(k, _)| k.rsplit('.').next() == Some(c))
+        .map(|(_, v)| v.as_slice())
+}
+
+/// Builds an [`Image`] from decoded channels: `R`, `G`, `B` (or names ending in `.R`,
+/// `.G`, `.B`); if any of the three is missing, `Y` (or `*.Y`) as grey.
+pub(crate) fn rgb_from_channels(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: &Channels,
+) -> Result<Image, ImageError> {
+    let (r, g, b) = match (
+        find_channel(channels, "R"),
+        find_channel(channels, "G"),
+        find_channel(channels, "B"),
+    ) {
+        (Some(r), Some(g), Some(b)) => (r, g, b),
+        _ => match find_channel(channels, "Y") {
+            Some(y) => (y, y, y),
+            None => {
+                return Err(ImageError::NoRgbChannels {
+                    path: path.to_path_buf(),
+                    channels: channels.keys().cloned().collect(),
+                });
+            }
+        },
+    };
+    let pixels = r
+        .iter()
+        .zip(g)
+        .zip(b)
+        .map(|((&r, &g), &b)| [r, g, b])
+        .collect();
+    Image::from_pixels(width, height, pixels)
+}
+
+/// Reads the linear RGB radiance (W·sr⁻¹·m⁻² per channel) of the EXR file at `path`: the
+/// first layer's `R`, `G`, `B` channels (or names ending in `.R`, `.G`, `.B`, e.g.
+/// `beauty.R`), or a `Y` channel as grey when R, G, B are not all present — the same
+/// choice as compare.py. Fails with [`ImageError::NoRgbChannels`] if there are neither.
+pub fn read_exr(path: &Path) -> Result<Image, ImageError> {
+    let (w, h, channels) = read_exr_channels(path)?;
+    rgb_from_channels(path, w, h, &channels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use exr::prelude::{AnyChannel, AnyChannels, Encoding, LayerAttributes, WritableImage, f16};
+    use std::path::PathBuf;
+
+    fn write_any(path: &Path, w: usize, h: usize, chans: Vec<(&str, FlatSamples)>) {
+        let list = chans
+            .into_iter()
+            .map(|(n, s)| AnyChannel::new(n, s))
+            .collect();
+        let layer = exr::prelude::Layer::new(
+            (w, h),
+            LayerAttributes::default(),
+            Encoding::UNCOMPRESSED,
+            AnyChannels::sort(list),
+        );
+        exr::prelude::Image::from_layer(layer)
+            .write()
+            .to_file(path)
+            .unwrap();
+    }
+
+    #[test]
+    fn converts_f16_and_u32_and_keeps_names() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.exr");
+        write_any(
+            &p,
+            2,
+            1,
+            vec![
+                ("depth", FlatSamples::F32(vec![1.5, -2.0])),
+                (
+                    "N.X",
+                    FlatSamples::F16(vec![f16::from_f32(0.5), f16::from_f32(-1.0)]),
+                ),
+                ("shape", FlatSamples::U32(vec![3, 7])),
+            ],
+        );
+        let (w, h, ch) = read_exr_channels(&p).unwrap();
+        assert_eq!((w, h), (2, 1));
+        assert_eq!(ch.keys().collect::<Vec<_>>(), vec!["N.X", "depth", "shape"]);
+        assert_eq!(ch["depth"], vec![1.5, -2.0]);
+        assert_eq!(ch["N.X"], vec![0.5, -1.0]);
+        assert_eq!(ch["shape"], vec![3.0, 7.0]);
+        // no colour channels
+        match read_exr(&p) {
+            Err(ImageError::NoRgbChannels { channels, .. }) => {
+                assert_eq!(channels, vec!["N.X", "depth", "shape"])
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn y_only_is_grey_and_prefixed_rgb_found() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("y.exr");
+        write_any(&p, 1, 2, vec![("Y", FlatSamples::F32(vec![0.25, 4.0]))]);
+        let img = read_exr(&p).unwrap();
+        assert_eq!(img.pixels, vec![[0.25; 3], [4.0; 3]]);
+
+        let p = dir.path().join("rgb.exr");
+        write_any(
+            &p,
+            1,
+            1,
+            vec![
+                ("beauty.R", FlatSamples::F32(vec![1.0])),
+                ("beauty.G", FlatSamples::F32(vec![2.0])),
+                ("beauty.B", FlatSamples::F32(vec![3.0])),
+                ("Y", FlatSamples::F32(vec![9.0])),
+            ],
+        );
+        assert_eq!(read_exr(&p).unwrap().pixels, vec![[1.0, 2.0, 3.0]]);
+    }
+
+    #[test]
+    fn partial_rgb_falls_back_to_y() {
+        // as compare.py: R and G without B → Y
+        let mut ch = BTreeMap::new();
+        ch.insert("R".to_string(), vec![1.0]);
+        ch.insert("G".to_string(), vec![2.0]);
+        ch.insert("Y".to_string(), vec![5.0]);
+        let img = rgb_from_channels(Path::new("x"), 1, 1, &ch).unwrap();
+        assert_eq!(img.pixels, vec![[5.0; 3]]);
+    }
+
+    #[test]
+    fn missing_file_is_io_error_and_garbage_is_exr_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("none.exr");
+        assert!(matches!(read_exr(&p), Err(ImageError::Io { path, .. }) if path == p));
+        let g = dir.path().join("garbage.exr");
+        std::fs::write(&g, b"this is not an exr file").unwrap();
+        assert!(matches!(read_exr(&g), Err(ImageError::Exr { path, .. }) if path == g));
+    }
+
+    fn reference_dir() -> Option<PathBuf> {
+        let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/cornell_box");
+        d.is_dir().then_some(d)
+    }
+
+    #[test]
+    fn reads_the_cornell_box_references() {
+        let Some(d) = reference_dir() else {
+            eprintln!("skipping: ../shared/reference/cornell_box not found");
+            return;
+        };
+        let (w, h, aov) = read_exr_channels(&d.join("aov.exr")).unwrap();
+        eprintln!("aov.exr channels: {:?}", aov.keys().collect::<Vec<_>>());
+        assert_eq!((w, h), (256, 256));
+        for c in ["depth", "P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "shape"] {
+            assert!(aov.contains_key(c), "{c}");
+        }
+        let (_, _, tot) = read_exr_channels(&d.join("total.exr")).unwrap();
+        eprintln!("total.exr channels: {:?}", tot.keys().collect::<Vec<_>>());
+        let img = read_exr(&d.join("total.exr")).unwrap();
+        assert_eq!((img.width, img.height), (256, 256));
+        // meta.json: mean_luminance.total = 0.1382104330781865
+        assert!((img.mean_luminance() - 0.138_210_433_078_186_5).abs() < 1e-6);
+    }
+}

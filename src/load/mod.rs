@@ -1,0 +1,202 @@
+//! glTF 2.0 loading: a `.gltf` file (buffers embedded as base64 data URIs or stored in
+//! files next to it) or a `.glb` file becomes a validated [`Scene`].
+//!
+//! This module is the only user of the `gltf` crate. Everything read from the file is
+//! checked once here, so the scene handed to the renderer is always valid (see
+//! [`crate::scene`]); malformed input gives a typed [`Error`], never a panic.
+//!
+//! What is loaded:
+//! - **Geometry**: triangle primitives (`TRIANGLES`, and `TRIANGLE_STRIP` / `TRIANGLE_FAN`
+//!   converted to triangles); points and lines are skipped with a warning. Indexed (u8, u16,
+//!   u32) or not, strided or interleaved views, sparse accessors, morph targets at their
+//!   default weights (the node's `weights`, else the mesh's). All primitives of a glTF mesh
+//!   are merged into one [`crate::scene::Mesh`] with a material per triangle; meshes are
+//!   shared by the nodes that use them. Lengths are metres, object space.
+//! - **Materials** ([`crate::scene::Material`]): base colour (linear) and its texture
+//!   (sRGB-decoded to linear), metallic, roughness, `KHR_materials_transmission`,
+//!   `KHR_materials_ior`, emission = `emissiveFactor × KHR_materials_emissive_strength`
+//!   (W·sr⁻¹·m⁻²), double-sidedness. Primitives without a material use glTF's default
+//!   material, appended after the file's materials.
+//! - **Nodes**: world = parent × local (matrix or TRS), one [`crate::scene::Instance`] per
+//!   node occurrence with a mesh; perspective cameras (looking down the node's −Z, scale
+//!   removed); `KHR_lights_punctual` lights, `color × intensity` taken as W·sr⁻¹ (point,
+//!   spot) or W·m⁻² (directional), pointing along the node's −Z.
+//! - **Animations**: counted only (see [`SceneInfo`]).
+//!
+//! Non-fatal problems (skipped primitives, orthographic cameras, dropped degenerate
+//! triangles, ignored extensions) are listed in [`SceneInfo::warnings`].
+
+mod animation;
+mod container;
+mod data;
+mod material;
+mod mesh;
+mod nodes;
+
+use std::path::Path;
+
+use gltf::json;
+
+pub use container::SUPPORTED_REQUIRED_EXTENSIONS;
+
+use crate::error::{Error, Result};
+use crate::math::{Aabb, Vec3};
+use crate::scene::{Material, Scene, SceneInfo};
+
+/// How to load a file.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// Index of the glTF scene to load; `None` loads the file's default scene (`scene`),
+    /// else scene 0.
+    pub scene: Option<usize>,
+}
+
+/// Shared state while loading one file.
+pub(crate) struct Ctx<'a> {
+    /// The glTF file.
+    pub path: &'a Path,
+    /// Directory that relative URIs are resolved against.
+    pub base: &'a Path,
+    /// The validated JSON tree.
+    pub root: &'a json::Root,
+    /// The file's buffers, views range-checked.
+    pub buffers: data::BufferSet<'a>,
+    /// Non-fatal problems found so far.
+    pub warnings: Vec<String>,
+}
+
+impl Ctx<'_> {
+    /// An [`Error::InvalidScene`] for this file.
+    pub(crate) fn invalid(&self, what: String) -> Error {
+        Error::InvalidScene {
+            path: self.path.to_path_buf(),
+            what,
+        }
+    }
+}
+
+/// Names a glTF element for messages: "node 3 (`arm`)", or "node 3" when unnamed.
+pub(crate) fn label(kind: &str, index: usize, name: Option<&str>) -> String {
+    match name {
+        Some(n) => format!("{kind} {index} (`{n}`)"),
+        None => format!("{kind} {index}"),
+    }
+}
+
+/// Loads scene `opts.scene` of the glTF 2.0 file at `path` (`.gltf` or `.glb`).
+///
+/// Every field of the returned [`Scene`] is filled, including [`Scene::info`].
+///
+/// # Errors
+/// - [`Error::Io`] when the file cannot be read;
+/// - [`Error::GltfParse`] for malformed JSON, a bad or truncated GLB container, or a
+///   document that fails glTF validation (e.g. an index out of range);
+/// - [`Error::UnsupportedExtension`] when `extensionsRequired` lists an extension not in
+///   [`SUPPORTED_REQUIRED_EXTENSIONS`];
+/// - [`Error::Buffer`] when a buffer cannot be loaded or is shorter than its `byteLength`,
+///   or a buffer view or accessor reaches outside its data;
+/// - [`Error::InvalidScene`] for a scene index out of range, a non-finite or singular node
+///   transform, an index out of its primitive's vertex range, a non-finite position, a
+///   missing or undecodable image, and similar content errors (the message names the
+///   element).
+pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
+    // Read and parse the file.
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let container::Document { root, blob } = container::parse(path, &bytes)?;
+    drop(bytes);
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut warnings: Vec<String> = root
+        .extensions_used
+        .iter()
+        .filter(|e| !container::KNOWN_EXTENSIONS.contains(&e.as_str()))
+        .map(|e| format!("extension {e} is not supported and is ignored"))
+        .collect();
+    // Pick the scene.
+    let scene_count = root.scenes.len();
+    let scene_index = opts
+        .scene
+        .unwrap_or_else(|| root.scene.map_or(0, |s| s.value()));
+    if scene_index >= scene_count {
+        return Err(Error::InvalidScene {
+            path: path.to_path_buf(),
+            what: format!(
+                "scene {scene_index} does not exist: the file has {scene_count} scene{}",
+                if scene_count == 1 { "" } else { "s" }
+            ),
+        });
+    }
+    // Load the buffers.
+    let buffers = data::BufferSet::load(path, base, &root, blob)?;
+    let mut ctx = Ctx {
+        path,
+        base,
+        root: &root,
+        buffers,
+        warnings: Vec::new(),
+    };
+    ctx.warnings.append(&mut warnings);
+    // Convert materials, then place the scene's nodes.
+    let (mut materials, textures) = material::load_materials(&mut ctx)?;
+    let default_material = materials.len() as u32;
+    let placed = nodes::place_scene(&mut ctx, scene_index, default_material)?;
+    if placed.uses_default_material {
+        materials.push(Material::default());
+    }
+    let anims = animation::summarise(&mut ctx)?;
+    // Measure the world-space bounds tightly, vertex by vertex.
+    let mut bounds = Aabb::EMPTY;
+    let mut emissive_triangles = 0;
+    for inst in &placed.instances {
+        let mesh = &placed.meshes[inst.mesh as usize];
+        for (t, &m) in mesh.triangles.iter().zip(&mesh.triangle_materials) {
+            for &i in t {
+                bounds = bounds.grow(
+                    inst.world_from_object
+                        .transform_point3(mesh.positions[i as usize]),
+                );
+            }
+            if materials[m as usize].is_emissive() {
+                emissive_triangles += 1;
+            }
+        }
+    }
+    if bounds.is_empty() {
+        ctx.warnings
+            .push(format!("scene {scene_index} has no triangles"));
+        bounds = Aabb::new(Vec3::ZERO, Vec3::ZERO);
+    }
+    let warnings = std::mem::take(&mut ctx.warnings);
+    let mut scene = Scene {
+        meshes: placed.meshes,
+        instances: placed.instances,
+        materials,
+        textures,
+        punctual_lights: placed.lights,
+        cameras: placed.cameras,
+        info: SceneInfo::default(),
+    };
+    scene.info = SceneInfo {
+        file: path.display().to_string(),
+        scene_index,
+        scenes: scene_count,
+        nodes: root.nodes.len(),
+        meshes: root.meshes.len(),
+        mesh_instances: scene.instances.len(),
+        triangles: scene.triangle_count(),
+        bounds_min: bounds.min.to_array(),
+        bounds_max: bounds.max.to_array(),
+        materials: root.materials.len(),
+        lights: scene.punctual_lights.len(),
+        emissive_triangles,
+        cameras: scene.cameras.len(),
+        skipped_cameras: placed.skipped_cameras,
+        animations: anims.animations,
+        channels: anims.channels,
+        animation_time_range: anims.time_range,
+        warnings,
+    };
+    Ok(scene)
+}

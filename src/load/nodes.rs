@@ -1,0 +1,368 @@
+//! The node hierarchy of one glTF scene: world transforms, and the instances, cameras and
+//! punctual lights hanging on the nodes.
+
+use std::collections::HashMap;
+
+use gltf::json;
+use gltf::json::camera::Type as CameraType;
+use gltf::json::extensions::scene::khr_lights_punctual::{Light as GltfLight, Type as LightType};
+use gltf::json::validation::Checked;
+
+use super::{Ctx, label, mesh};
+use crate::color::Rgb;
+use crate::error::Result;
+use crate::math::{Affine3A, Mat3, Mat4, Quat, Vec3};
+use crate::scene::{Camera, Instance, Light, Mesh};
+
+/// Deepest node nesting accepted (guards against cycles and stack exhaustion).
+pub(crate) const MAX_DEPTH: usize = 256;
+
+/// Most node visits accepted for one scene (a node may occur under several parents).
+const MAX_VISITS: usize = 1 << 22;
+
+/// Smallest |determinant| accepted for the world transform of a node with a mesh or camera.
+pub(crate) const MIN_DETERMINANT: f32 = 1e-12;
+
+/// What the traversal of one scene produced.
+#[derive(Default)]
+pub(crate) struct Placed {
+    /// Meshes, in order of first use; instances index into this.
+    pub meshes: Vec<Mesh>,
+    /// One instance per node occurrence with a (non-empty) mesh, in traversal order.
+    pub instances: Vec<Instance>,
+    /// Perspective cameras, in traversal order.
+    pub cameras: Vec<Camera>,
+    /// Orthographic cameras skipped.
+    pub skipped_cameras: usize,
+    /// Punctual lights, in traversal order.
+    pub lights: Vec<Light>,
+    /// True when some primitive uses the default material.
+    pub uses_default_material: bool,
+}
+
+/// Traversal state.
+struct Walk<'p> {
+    placed: &'p mut Placed,
+    /// (glTF mesh, morph weight bits) → index into `placed.meshes`, or `None` when empty.
+    mesh_cache: HashMap<(usize, Vec<u32>), Option<u32>>,
+    default_material: u32,
+    visits: usize,
+}
+
+/// The local transform of a node: its matrix, or T × R × S with the rotation normalized.
+fn local_transform(node: &json::Node) -> Mat4 {
+    if let Some(m) = node.matrix {
+        return Mat4::from_cols_array(&m);
+    }
+    let t = Vec3::from(node.translation.unwrap_or([0.0; 3]));
+    let r = Quat::from_array(node.rotation.map_or([0.0, 0.0, 0.0, 1.0], |q| q.0)).normalize();
+    let s = Vec3::from(node.scale.unwrap_or([1.0; 3]));
+    Mat4::from_scale_rotation_translation(s, r, t)
+}
+
+/// Places every node of scene `scene_index` (with its descendants).
+pub(crate) fn place_scene(
+    ctx: &mut Ctx<'_>,
+    scene_index: usize,
+    default_material: u32,
+) -> Result<Placed> {
+    let root = ctx.root;
+    let scene = root
+        .scenes
+        .get(scene_index)
+        .ok_or_else(|| ctx.invalid(format!("scene {scene_index} does not exist")))?;
+    let mut placed = Placed::default();
+    let mut walk = Walk {
+        placed: &mut placed,
+        mesh_cache: HashMap::new(),
+        default_material,
+        visits: 0,
+    };
+    for n in &scene.nodes {
+        visit(ctx, &mut walk, n.value(), Mat4::IDENTITY, 0)?;
+    }
+    Ok(placed)
+}
+
+/// Visits node `ni` under `parent` (world from parent), depth first, children in order.
+fn visit(
+    ctx: &mut Ctx<'_>,
+    walk: &mut Walk<'_>,
+    ni: usize,
+    parent: Mat4,
+    depth: usize,
+) -> Result<()> {
+    let root = ctx.root;
+    let node = root
+        .nodes
+        .get(ni)
+        .ok_or_else(|| ctx.invalid(format!("node {ni} does not exist")))?;
+    let name = label("node", ni, node.name.as_deref());
+    // Guard against cycles and exponential re-use.
+    if depth >= MAX_DEPTH {
+        return Err(ctx.invalid(format!(
+            "{name}: the node hierarchy is deeper than {MAX_DEPTH} levels (is there a cycle?)"
+        )));
+    }
+    walk.visits += 1;
+    if walk.visits > MAX_VISITS {
+        return Err(ctx.invalid(format!(
+            "the scene has more than {MAX_VISITS} node occurrences"
+        )));
+    }
+    // Compose the world transform: world = parent × local.
+    let world = parent * local_transform(node);
+    let world_affine = Affine3A::from_mat4(world);
+    let display_name = node.name.clone().unwrap_or_else(|| format!("node_{ni}"));
+    let needs_transform = node.mesh.is_some() || node.camera.is_some() || light_of(node).is_some();
+    if needs_transform {
+        if !world.is_finite() {
+            return Err(ctx.invalid(format!("{name} has a non-finite world transform")));
+        }
+        let det = Mat3::from(world_affine.matrix3).determinant();
+        if (node.mesh.is_some() || node.camera.is_some()) && det.abs() < MIN_DETERMINANT {
+            return Err(ctx.invalid(format!(
+                "{name} has a singular world transform (determinant {det:e})"
+            )));
+        }
+    }
+    if node.skin.is_some() {
+        ctx.warnings.push(format!(
+            "{name}: skinning is not supported; the mesh is shown unskinned"
+        ));
+    }
+    // Instance the mesh.
+    if let Some(m) = node.mesh {
+        let mi = m.value();
+        let weights = morph_weights(root, node, mi);
+        let key = (mi, weights.iter().map(|w| w.to_bits()).collect::<Vec<_>>());
+        let mesh_index = match walk.mesh_cache.get(&key) {
+            Some(&i) => i,
+            None => {
+                let built = mesh::build_mesh(
+                    ctx,
+                    mi,
+                    &weights,
+                    walk.default_material,
+                    &mut walk.placed.uses_default_material,
+                )?;
+                let i = if built.triangles.is_empty() {
+                    ctx.warnings.push(format!(
+                        "{}: no triangles to render",
+                        label(
+                            "mesh",
+                            mi,
+                            root.meshes.get(mi).and_then(|m| m.name.as_deref())
+                        )
+                    ));
+                    None
+                } else {
+                    walk.placed.meshes.push(built);
+                    Some((walk.placed.meshes.len() - 1) as u32)
+                };
+                walk.mesh_cache.insert(key, i);
+                i
+            }
+        };
+        if let Some(mesh) = mesh_index {
+            walk.placed
+                .instances
+                .push(Instance::new(display_name.clone(), ni, mesh, world_affine));
+        }
+    }
+    // Place the camera.
+    if let Some(c) = node.camera {
+        place_camera(ctx, walk, c.value(), &name, &display_name, world_affine)?;
+    }
+    // Place the light.
+    if let Some(li) = light_of(node) {
+        place_light(ctx, walk, li, &name, display_name, world_affine)?;
+    }
+    // Recurse into the children.
+    for child in node.children.iter().flatten() {
+        visit(ctx, walk, child.value(), world, depth + 1)?;
+    }
+    Ok(())
+}
+
+/// The default morph weights of a node's mesh: the node's `weights`, else the mesh's.
+fn morph_weights(root: &json::Root, node: &json::Node, mi: usize) -> Vec<f32> {
+    let targets = root.meshes.get(mi).map_or(0, |m| {
+        m.primitives
+            .iter()
+            .map(|p| p.targets.as_ref().map_or(0, Vec::len))
+            .max()
+            .unwrap_or(0)
+    });
+    if targets == 0 {
+        return Vec::new();
+    }
+    let given = node
+        .weights
+        .as_deref()
+        .or_else(|| root.meshes.get(mi).and_then(|m| m.weights.as_deref()))
+        .unwrap_or(&[]);
+    (0..targets)
+        .map(|i| given.get(i).copied().unwrap_or(0.0))
+        .collect()
+}
+
+/// The KHR_lights_punctual light index on a node.
+fn light_of(node: &json::Node) -> Option<usize> {
+    node.extensions
+        .as_ref()?
+        .khr_lights_punctual
+        .as_ref()
+        .map(|l| l.light.value())
+}
+
+fn place_camera(
+    ctx: &mut Ctx<'_>,
+    walk: &mut Walk<'_>,
+    ci: usize,
+    node_label: &str,
+    node_name: &str,
+    world: Affine3A,
+) -> Result<()> {
+    let cam = ctx
+        .root
+        .cameras
+        .get(ci)
+        .ok_or_else(|| ctx.invalid(format!("{node_label}: camera {ci} does not exist")))?;
+    let what = format!(
+        "{} on {node_label}",
+        label("camera", ci, cam.name.as_deref())
+    );
+    match (cam.type_, &cam.perspective) {
+        (Checked::Valid(CameraType::Perspective), Some(p)) => {
+            if !(p.yfov.is_finite() && p.yfov > 0.0 && p.yfov < std::f32::consts::PI) {
+                return Err(ctx.invalid(format!("{what}: yfov {} is not in (0, π)", p.yfov)));
+            }
+            let aspect_ratio = match p.aspect_ratio {
+                Some(a) if a.is_finite() && a > 0.0 => Some(a),
+                Some(a) => {
+                    ctx.warnings
+                        .push(format!("{what}: aspectRatio {a} ignored"));
+                    None
+                }
+                None => None,
+            };
+            // Drop the scale: the camera frame is rigid.
+            let (_, rotation, translation) = world.to_scale_rotation_translation();
+            walk.placed.cameras.push(Camera {
+                name: cam.name.clone().unwrap_or_else(|| node_name.to_owned()),
+                world_from_camera: Affine3A::from_rotation_translation(rotation, translation),
+                yfov: p.yfov,
+                aspect_ratio,
+            });
+        }
+        (Checked::Valid(CameraType::Orthographic), _) => {
+            walk.placed.skipped_cameras += 1;
+            ctx.warnings.push(format!(
+                "{what} is orthographic; only perspective cameras are supported, skipped"
+            ));
+        }
+        _ => return Err(ctx.invalid(format!("{what}: type and projection do not match"))),
+    }
+    Ok(())
+}
+
+fn place_light(
+    ctx: &mut Ctx<'_>,
+    walk: &mut Walk<'_>,
+    li: usize,
+    node_label: &str,
+    name: String,
+    world: Affine3A,
+) -> Result<()> {
+    let lights: &[GltfLight] = ctx.root.as_ref();
+    let light = lights
+        .get(li)
+        .ok_or_else(|| ctx.invalid(format!("{node_label}: light {li} does not exist")))?;
+    let what = format!(
+        "{} on {node_label}",
+        label("light", li, light.name.as_deref())
+    );
+    // Check the emission.
+    let [r, g, b] = light.color;
+    let k = light.intensity;
+    if ![r, g, b, k].iter().all(|v| v.is_finite() && *v >= 0.0) {
+        return Err(ctx.invalid(format!(
+            "{what}: colour and intensity must be finite and ≥ 0"
+        )));
+    }
+    let emission = Rgb::new(r, g, b) * k;
+    // Position and emission axis (the node's −Z) in world space.
+    let position = Vec3::from(world.translation);
+    let direction = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
+    let Checked::Valid(kind) = light.type_ else {
+        return Err(ctx.invalid(format!("{what}: invalid type")));
+    };
+    if kind != LightType::Point && direction == Vec3::ZERO {
+        return Err(ctx.invalid(format!(
+            "{what}: the node transform collapses the light direction"
+        )));
+    }
+    walk.placed.lights.push(match kind {
+        LightType::Point => Light::Point {
+            name,
+            position,
+            intensity: emission,
+        },
+        LightType::Directional => Light::Directional {
+            name,
+            direction,
+            irradiance: emission,
+        },
+        LightType::Spot => {
+            let (inner, outer) = light
+                .spot
+                .as_ref()
+                .map_or((0.0, std::f32::consts::FRAC_PI_4), |s| {
+                    (s.inner_cone_angle, s.outer_cone_angle)
+                });
+            if !(inner.is_finite() && outer.is_finite()) {
+                return Err(ctx.invalid(format!("{what}: cone angles must be finite")));
+            }
+            let outer_c = outer.clamp(0.0, std::f32::consts::FRAC_PI_2);
+            let inner_c = inner.clamp(0.0, outer_c);
+            if (inner_c, outer_c) != (inner, outer) {
+                ctx.warnings.push(format!(
+                    "{what}: cone angles ({inner}, {outer}) clamped to ({inner_c}, {outer_c})"
+                ));
+            }
+            Light::Spot {
+                name,
+                position,
+                direction,
+                intensity: emission,
+                cos_inner: inner_c.cos(),
+                cos_outer: outer_c.cos(),
+            }
+        }
+    });
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trs_matches_matrix_form() {
+        let node: json::Node = serde_json::from_str(
+            r#"{"translation":[1,2,3],"rotation":[0,0.7071068,0,0.7071068],"scale":[2,2,2]}"#,
+        )
+        .unwrap();
+        let m = local_transform(&node);
+        let p = m.transform_point3(Vec3::X);
+        // Scale 2, rotate +90° about Y (x → −z), translate.
+        assert!((p - Vec3::new(1.0, 2.0, 1.0)).length() < 1e-5, "{p}");
+    }
+
+    #[test]
+    fn unnormalized_rotation_is_normalized() {
+        let node: json::Node = serde_json::from_str(r#"{"rotation":[0,0,0,2]}"#).unwrap();
+        assert!(local_transform(&node).abs_diff_eq(Mat4::IDENTITY, 1e-6));
+    }
+}

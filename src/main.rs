@@ -1,0 +1,30 @@
+//! The `raymap` command-line tool: inspect, render and compare scenes.
+//!
+//! Machine-readable output (`--json`) goes to stdout; progress and logs go to stderr.
+//! Exit status: 0 on success, 1 for a user error (bad file, bad value), 2 for a usage
+//! error (unknown flag, missing argument).
+
+mod cli;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let args = match cli::Cli::try_parse() {
+        Ok(a) => a,
+        Err(e) => {
+            // Help and version are not errors.
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match cli::run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("raymap: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,18 @@
+//! Rendering: camera rays, BSDFs, direct lighting and the reference path tracer, over
+//! image tiles in parallel.
+//!
+//! Every pixel sample draws its random numbers from a [`crate::sampling::CounterRng`]
+//! keyed by (seed, pixel, sample index) and pixels are summed in a fixed order, so images
+//! are bit-identical whatever the thread count.
+
+mod bsdf;
+mod direct;
+mod film;
+mod path;
+mod prepared;
+
+pub use bsdf::{Bsdf, BsdfSample, TransportMode};
+pub use direct::{LightSample, sample_light};
+pub use film::{RenderSettings, RenderStats, render_image};
+pub use path::PathTracer;
+pub use prepared::PreparedScene;

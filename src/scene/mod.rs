@@ -1,0 +1,97 @@
+//! The validated scene: meshes in object space, their instances in the world, materials,
+//! textures, lights and cameras.
+//!
+//! A [`Scene`] is produced by [`crate::load`] (or built by hand) and is always valid: every
+//! index is in range, every transform finite and invertible, every triangle non-degenerate.
+//! Rendering code therefore never fails on it.
+
+mod camera;
+mod info;
+mod instance;
+mod interaction;
+mod light;
+mod material;
+mod mesh;
+mod texture;
+
+pub use camera::Camera;
+pub use info::SceneInfo;
+pub use instance::Instance;
+pub use interaction::SurfaceInteraction;
+pub use light::{Light, LightRef, LightSet};
+pub use material::{Material, TextureRef};
+pub use mesh::Mesh;
+pub use texture::Texture;
+
+use crate::math::{Aabb, Affine3A};
+
+/// A complete, validated scene.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    /// Triangle meshes in object space; instances refer to them by index.
+    pub meshes: Vec<Mesh>,
+    /// Placed copies of meshes (one per glTF node with a mesh, in the chosen scene).
+    pub instances: Vec<Instance>,
+    /// Materials referred to by mesh triangles.
+    pub materials: Vec<Material>,
+    /// Decoded textures (linear RGB).
+    pub textures: Vec<Texture>,
+    /// Punctual lights (point, spot, directional); emissive triangles become area lights in
+    /// [`LightSet`].
+    pub punctual_lights: Vec<Light>,
+    /// Cameras in scene order.
+    pub cameras: Vec<Camera>,
+    /// What the loader saw (counts, names, animation summary).
+    pub info: SceneInfo,
+}
+
+impl Scene {
+    /// World-space bounds of every instance (rest pose), metres.
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        self.instances
+            .iter()
+            .fold(Aabb::EMPTY, |b, inst| b.union(self.instance_bounds(inst)))
+    }
+
+    /// World-space bounds of one instance.
+    #[must_use]
+    pub fn instance_bounds(&self, inst: &Instance) -> Aabb {
+        self.meshes[inst.mesh as usize]
+            .bounds
+            .transformed(&inst.world_from_object)
+    }
+
+    /// Number of triangles over all instances.
+    #[must_use]
+    pub fn triangle_count(&self) -> usize {
+        self.instances
+            .iter()
+            .map(|i| self.meshes[i.mesh as usize].triangles.len())
+            .sum()
+    }
+
+    /// The camera to render from: camera `index` if given, else the first camera, else a
+    /// default framing of the scene bounds for the image aspect `aspect` (width / height).
+    pub fn camera_or_default(&self, index: Option<usize>, aspect: f32) -> crate::Result<Camera> {
+        match index {
+            Some(i) => self.cameras.get(i).cloned().ok_or_else(|| {
+                crate::Error::InvalidSetting(format!(
+                    "camera {i} does not exist (the scene has {} camera{})",
+                    self.cameras.len(),
+                    if self.cameras.len() == 1 { "" } else { "s" }
+                ))
+            }),
+            None => Ok(self
+                .cameras
+                .first()
+                .cloned()
+                .unwrap_or_else(|| Camera::framing(self.bounds(), aspect))),
+        }
+    }
+
+    /// Moves instance `index` to a new `world_from_object` transform.
+    pub fn set_instance_transform(&mut self, index: usize, world_from_object: Affine3A) {
+        self.instances[index].set_transform(world_from_object);
+    }
+}
