@@ -24,6 +24,7 @@ pub mod error;
 pub mod image;
 pub mod load;
 pub mod math;
+pub mod paths;
 pub mod render;
 pub mod sampling;
 pub mod scene;

@@ -262,6 +262,7 @@ fn merge(
     let mut degenerate = 0usize;
     for part in parts {
         let base = mesh.positions.len() as u32;
+        let kept_before = mesh.triangles.len();
         for t in &part.triangles {
             if is_degenerate(t.map(|i| part.positions[i as usize])) {
                 degenerate += 1;
@@ -269,6 +270,10 @@ fn merge(
             }
             mesh.triangles.push(t.map(|i| i + base));
             mesh.triangle_materials.push(part.material);
+        }
+        if !part.triangles.is_empty() && mesh.triangles.len() == kept_before {
+            ctx.zero_area_primitives
+                .push((name.to_string(), part.material));
         }
         let count = part.positions.len();
         mesh.positions.extend(part.positions);

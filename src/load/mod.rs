@@ -63,6 +63,9 @@ pub(crate) struct Ctx<'a> {
     pub buffers: data::BufferSet<'a>,
     /// Non-fatal problems found so far.
     pub warnings: Vec<String>,
+    /// (mesh name, material) of primitives whose every triangle was degenerate; an
+    /// emissive one is an error (a light without area), checked once materials are known.
+    pub zero_area_primitives: Vec<(String, u32)>,
 }
 
 impl Ctx<'_> {
@@ -136,6 +139,7 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         root: &root,
         buffers,
         warnings: Vec::new(),
+        zero_area_primitives: Vec::new(),
     };
     ctx.warnings.append(&mut warnings);
     // Convert materials, then place the scene's nodes.
@@ -144,6 +148,16 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
     let placed = nodes::place_scene(&mut ctx, scene_index, default_material)?;
     if placed.uses_default_material {
         materials.push(Material::default());
+    }
+    if let Some((mesh, m)) = ctx
+        .zero_area_primitives
+        .iter()
+        .find(|(_, m)| materials[*m as usize].is_emissive())
+    {
+        return Err(ctx.invalid(format!(
+            "mesh {mesh}: a primitive with emissive material {m} ({}) has zero area: every triangle is degenerate, so the light cannot emit",
+            materials[*m as usize].name
+        )));
     }
     let anims = animation::summarise(&mut ctx)?;
     // Measure the world-space bounds tightly, vertex by vertex.

@@ -1,0 +1,165 @@
+use slotmap::SlotMap;
+
+use crate::paths::{RayKey, StoredRay};
+
+/// The rays of one photon path, in order from the light.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PhotonPath {
+    /// Index of the light the path was emitted from (into the scene's light set).
+    pub light: u32,
+    /// Keys of the path's rays; `rays[b]` has bounce index `b`.
+    pub rays: Vec<RayKey>,
+}
+
+/// Every photon path of a scene, stored as rays in a slotmap.
+///
+/// Paths are indexed densely by their path index `0..len()`; rays by generational keys
+/// that stay valid while the ray exists.
+#[derive(Clone, Debug, Default)]
+pub struct PathStore {
+    paths: Vec<PhotonPath>,
+    rays: SlotMap<RayKey, StoredRay>,
+}
+
+impl PathStore {
+    /// An empty store with room for `paths` paths and `rays` rays.
+    #[must_use]
+    pub fn with_capacity(paths: usize, rays: usize) -> Self {
+        PathStore {
+            paths: Vec::with_capacity(paths),
+            rays: SlotMap::with_capacity_and_key(rays),
+        }
+    }
+
+    /// Number of paths.
+    #[must_use]
+    pub fn path_count(&self) -> usize {
+        self.paths.len()
+    }
+
+    /// Number of stored rays.
+    #[must_use]
+    pub fn ray_count(&self) -> usize {
+        self.rays.len()
+    }
+
+    /// The path with index `i`.
+    #[must_use]
+    pub fn path(&self, i: u32) -> &PhotonPath {
+        &self.paths[i as usize]
+    }
+
+    /// Every path, by index.
+    #[must_use]
+    pub fn paths(&self) -> &[PhotonPath] {
+        &self.paths
+    }
+
+    /// The ray behind `key`, or `None` if it was removed.
+    #[must_use]
+    pub fn ray(&self, key: RayKey) -> Option<&StoredRay> {
+        self.rays.get(key)
+    }
+
+    /// Every live ray with its key.
+    pub fn rays(&self) -> impl Iterator<Item = (RayKey, &StoredRay)> + '_ {
+        self.rays.iter()
+    }
+
+    /// Appends a new path made of `rays` (in bounce order) emitted from `light`; its index
+    /// is the previous [`PathStore::path_count`]. Each ray's `path` and `bounce` fields are
+    /// overwritten to match.
+    pub fn push_path(&mut self, light: u32, rays: impl IntoIterator<Item = StoredRay>) -> u32 {
+        let index = self.paths.len() as u32;
+        self.paths.push(PhotonPath {
+            light,
+            rays: Vec::new(),
+        });
+        self.append_rays(index, rays);
+        index
+    }
+
+    /// Removes the rays of path `i` from bounce `from` on, returning their keys and values
+    /// (so an index over them can be updated).
+    pub fn truncate_path(&mut self, i: u32, from: usize) -> Vec<(RayKey, StoredRay)> {
+        let path = &mut self.paths[i as usize];
+        if from >= path.rays.len() {
+            return Vec::new();
+        }
+        let removed: Vec<RayKey> = path.rays.drain(from..).collect();
+        removed
+            .into_iter()
+            .filter_map(|k| self.rays.remove(k).map(|r| (k, r)))
+            .collect()
+    }
+
+    /// Appends `rays` to path `i` (continuing its bounce numbering), returning the new keys.
+    pub fn append_rays(
+        &mut self,
+        i: u32,
+        rays: impl IntoIterator<Item = StoredRay>,
+    ) -> Vec<RayKey> {
+        let mut keys = Vec::new();
+        for mut r in rays {
+            let path = &mut self.paths[i as usize];
+            r.path = i;
+            r.bounce = path.rays.len() as u8;
+            let k = self.rays.insert(r);
+            self.paths[i as usize].rays.push(k);
+            keys.push(k);
+        }
+        keys
+    }
+
+    /// Sets the light of path `i`.
+    pub fn set_light(&mut self, i: u32, light: u32) {
+        self.paths[i as usize].light = light;
+    }
+
+    /// Approximate heap bytes per stored ray (slot + key in its path list).
+    #[must_use]
+    pub fn bytes_per_ray() -> usize {
+        std::mem::size_of::<StoredRay>() + 4 + std::mem::size_of::<RayKey>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::math::Vec3;
+    use crate::paths::RayFlags;
+
+    fn ray(x: f32) -> StoredRay {
+        StoredRay {
+            origin: Vec3::splat(x),
+            dir: Vec3::X,
+            length: 1.0,
+            power: Rgb::WHITE,
+            path: 0,
+            end_instance: 0,
+            bounce: 0,
+            flags: RayFlags::default(),
+        }
+    }
+
+    #[test]
+    fn push_truncate_append_keep_bounce_order_and_stale_keys() {
+        let mut s = PathStore::default();
+        let p = s.push_path(3, [ray(0.0), ray(1.0), ray(2.0)]);
+        assert_eq!(s.path(p).rays.len(), 3);
+        let k2 = s.path(p).rays[2];
+        let removed = s.truncate_path(p, 1);
+        assert_eq!(removed.len(), 2);
+        assert!(s.ray(k2).is_none(), "removed keys are stale");
+        let new = s.append_rays(p, [ray(5.0)]);
+        assert_eq!(s.ray(new[0]).unwrap().bounce, 1);
+        assert_eq!(s.ray(new[0]).unwrap().path, p);
+        assert!(
+            s.ray(k2).is_none(),
+            "a reused slot does not revive an old key"
+        );
+        assert_eq!(s.ray_count(), 2);
+        assert!(std::mem::size_of::<StoredRay>() <= 56);
+    }
+}

@@ -1,0 +1,320 @@
+//! The `raymap` binary end to end: good runs, and one clear error with a non-zero exit —
+//! never a panic, never a partial output file — for each kind of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn raymap(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_raymap"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn bundled(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::new();
+    for c in bytes.chunks(3) {
+        let n = (u32::from(c[0]) << 16)
+            | (u32::from(*c.get(1).unwrap_or(&0)) << 8)
+            | u32::from(*c.get(2).unwrap_or(&0));
+        for i in 0..4 {
+            if i <= c.len() {
+                s.push(A[(n >> (18 - 6 * i) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+/// A one-triangle glTF (an emissive triangle above a diffuse one) with the given node
+/// matrix and optional overrides of the JSON.
+fn tiny_gltf(dir: &Path, name: &str, edit: impl FnOnce(&mut serde_json::Value)) -> PathBuf {
+    let positions: [f32; 18] = [
+        0., 0., 0., 1., 0., 0., 0., 0., -1., 0., 1., 0., 0., 1., -1., 1., 1., 0.,
+    ];
+    let bytes: Vec<u8> = positions.iter().flat_map(|f| f.to_le_bytes()).collect();
+    let mut v = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1, 2]}],
+        "nodes": [
+            {"name": "floor", "mesh": 0},
+            {"name": "lamp", "mesh": 1},
+            {"name": "camera", "camera": 0, "translation": [0.3, 0.5, 2.0]}
+        ],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.01}}],
+        "materials": [
+            {"name": "grey", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1], "metallicFactor": 0}},
+            {"name": "light", "emissiveFactor": [1, 1, 1], "doubleSided": true, "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}}
+        ],
+        "meshes": [
+            {"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]},
+            {"primitives": [{"attributes": {"POSITION": 1}, "material": 1}]}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, -1], "max": [1, 0, 0]},
+            {"bufferView": 0, "byteOffset": 36, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 1, -1], "max": [1, 1, 0]}
+        ],
+        "bufferViews": [{"buffer": 0, "byteLength": 72}],
+        "buffers": [{"byteLength": 72, "uri": format!("data:application/octet-stream;base64,{}", base64(&bytes))}]
+    });
+    edit(&mut v);
+    let p = dir.join(name);
+    std::fs::write(&p, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    p
+}
+
+/// Asserts a user error: exit 1, one "raymap: error:" line naming `needle`, no panic.
+fn assert_user_error(o: &Output, needle: &str) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "stderr: {e}");
+    assert!(e.contains("raymap: error:"), "stderr: {e}");
+    assert!(
+        e.to_lowercase().contains(&needle.to_lowercase()),
+        "expected {needle:?} in: {e}"
+    );
+    assert!(!e.contains("panicked"), "stderr: {e}");
+}
+
+fn no_files_but(dir: &Path, allowed: &[&str]) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(
+            allowed.contains(&name.as_str()),
+            "unexpected file left behind: {name}"
+        );
+    }
+}
+
+#[test]
+fn info_json_has_the_documented_keys() {
+    let o = raymap(&["info", &bundled("cornell-box.gltf"), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "nodes",
+        "meshes",
+        "mesh_instances",
+        "triangles",
+        "bounds_min",
+        "bounds_max",
+        "materials",
+        "lights",
+        "cameras",
+        "animations",
+        "channels",
+        "animation_time_range",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["triangles"], 42);
+    assert_eq!(v["cameras"], 1);
+    assert!(v["animation_time_range"].is_null());
+}
+
+#[test]
+fn render_writes_exr_and_png_and_a_json_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["exr", "png"] {
+        let out = dir.path().join(format!("img.{ext}"));
+        let o = raymap(&[
+            "render",
+            &bundled("cornell-box.gltf"),
+            "-o",
+            out.to_str().unwrap(),
+            "--width",
+            "24",
+            "--height",
+            "16",
+            "--spp",
+            "2",
+            "--quiet",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["width"], 24);
+        assert!(v["mean_luminance"].as_f64().unwrap() > 0.0);
+        assert!(out.is_file());
+    }
+    let img = raymap::image::read_exr(&dir.path().join("img.exr")).unwrap();
+    assert_eq!((img.width, img.height), (24, 16));
+    no_files_but(dir.path(), &["img.exr", "img.png"]);
+}
+
+#[test]
+fn missing_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    let o = raymap(&["render", "no/such/scene.gltf", "-o", out.to_str().unwrap()]);
+    assert_user_error(&o, "no/such/scene.gltf");
+    no_files_but(dir.path(), &[]);
+}
+
+#[test]
+fn malformed_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.gltf");
+    std::fs::write(&p, b"{ \"asset\": { \"version\": \"2.0\" }, ").unwrap();
+    let out = dir.path().join("x.exr");
+    let o = raymap(&["render", p.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_user_error(&o, "malformed");
+    no_files_but(dir.path(), &["bad.gltf"]);
+}
+
+#[test]
+fn buffer_view_out_of_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = tiny_gltf(dir.path(), "s.gltf", |v| {
+        v["bufferViews"][0]["byteLength"] = 720.into()
+    });
+    let o = raymap(&["info", p.to_str().unwrap()]);
+    assert_user_error(&o, "buffer");
+}
+
+#[test]
+fn non_finite_transform() {
+    let dir = tempfile::tempdir().unwrap();
+    // 1e39 overflows f32 to infinity (JSON cannot hold NaN).
+    let p = tiny_gltf(dir.path(), "s.gltf", |v| {
+        v["nodes"][0]["translation"] = serde_json::json!([1e39, 0, 0])
+    });
+    let out = dir.path().join("x.png");
+    let o = raymap(&["render", p.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_user_error(&o, "floor");
+    no_files_but(dir.path(), &["s.gltf"]);
+}
+
+#[test]
+fn zero_area_light() {
+    let dir = tempfile::tempdir().unwrap();
+    // Collapse the emissive triangle onto a line.
+    let p = tiny_gltf(dir.path(), "s.gltf", |v| {
+        v["accessors"][1]["byteOffset"] = 0.into();
+        v["accessors"][1]["count"] = 3.into();
+        v["meshes"][1]["primitives"][0]["indices"] = 2.into();
+        v["accessors"].as_array_mut().unwrap().push(serde_json::json!({"bufferView": 1, "componentType": 5121, "count": 3, "type": "SCALAR"}));
+        v["bufferViews"]
+            .as_array_mut()
+            .unwrap()
+            .push(serde_json::json!({"buffer": 1, "byteLength": 3}));
+        v["buffers"].as_array_mut().unwrap().push(serde_json::json!({"byteLength": 3, "uri": format!("data:application/octet-stream;base64,{}", base64(&[0, 1, 1]))}));
+    });
+    let o = raymap(&[
+        "render",
+        p.to_str().unwrap(),
+        "-o",
+        dir.path().join("x.png").to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "zero area");
+}
+
+#[test]
+fn unsupported_required_extension() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = tiny_gltf(dir.path(), "s.gltf", |v| {
+        v["extensionsUsed"] = serde_json::json!(["KHR_draco_mesh_compression"]);
+        v["extensionsRequired"] = serde_json::json!(["KHR_draco_mesh_compression"]);
+    });
+    let o = raymap(&["info", p.to_str().unwrap()]);
+    assert_user_error(&o, "KHR_draco_mesh_compression");
+}
+
+#[test]
+fn unknown_flags_and_bad_values_are_usage_errors() {
+    for args in [
+        vec!["render", "x.gltf", "--no-such-flag"],
+        vec!["render", "x.gltf", "--spp", "0"],
+        vec!["render", "x.gltf", "--width", "-3"],
+        vec!["render", "x.gltf", "--integrator", "magic"],
+        vec!["frobnicate"],
+    ] {
+        let o = raymap(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+    }
+}
+
+#[test]
+fn unsupported_output_and_missing_directory_fail_before_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = raymap(&[
+        "render",
+        &bundled("cornell-box.gltf"),
+        "-o",
+        dir.path().join("x.jpg").to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "x.jpg");
+    let o = raymap(&[
+        "render",
+        &bundled("cornell-box.gltf"),
+        "-o",
+        dir.path().join("sub/x.png").to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "directory");
+    no_files_but(dir.path(), &[]);
+}
+
+#[test]
+fn camera_index_out_of_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = raymap(&[
+        "render",
+        &bundled("cornell-box.gltf"),
+        "--camera",
+        "5",
+        "-o",
+        dir.path().join("x.png").to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "camera 5");
+    no_files_but(dir.path(), &[]);
+}
+
+#[test]
+fn compare_reports_metrics_and_rejects_size_mismatch() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.exr");
+    let b = dir.path().join("b.exr");
+    for (p, w) in [(&a, "16"), (&b, "8")] {
+        let o = raymap(&[
+            "render",
+            &bundled("cornell-box.gltf"),
+            "-o",
+            p.to_str().unwrap(),
+            "--width",
+            w,
+            "--height",
+            "8",
+            "--spp",
+            "1",
+            "--quiet",
+        ]);
+        assert!(o.status.success());
+    }
+    let o = raymap(&[
+        "compare",
+        a.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["regions"]["all"]["rmse"], 0.0);
+    let o = raymap(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
+    assert_user_error(&o, "16");
+}
