@@ -21,6 +21,7 @@
 pub mod accel;
 pub mod color;
 pub mod error;
+pub mod estimate;
 pub mod image;
 pub mod load;
 pub mod math;
