@@ -39,11 +39,21 @@ fn cornell_box_converges_to_the_reference() {
         assert_eq!(stats.nonfinite_samples, 0);
         let c = compare(&img, &reference, None, 0.01).unwrap();
         let all = &c.regions.all;
-        eprintln!("spp {spp}: lum ratio {:.4}, rel_mse {:.5}", all.lum_ratio, all.rel_mse);
+        eprintln!(
+            "spp {spp}: lum ratio {:.4}, rel_mse {:.5}",
+            all.lum_ratio, all.rel_mse
+        );
         errors.push(all.rel_mse);
         if spp == 32 {
-            assert!((all.lum_ratio - 1.0).abs() < 0.01, "mean luminance ratio {}", all.lum_ratio);
+            assert!(
+                (all.lum_ratio - 1.0).abs() < 0.01,
+                "mean luminance ratio {}",
+                all.lum_ratio
+            );
         }
     }
-    assert!(errors[1] < errors[0] * 0.25, "rel_mse does not fall: {errors:?}");
+    assert!(
+        errors[1] < errors[0] * 0.25,
+        "rel_mse does not fall: {errors:?}"
+    );
 }
