@@ -10,9 +10,11 @@ mod direct;
 mod film;
 mod path;
 mod prepared;
+mod visible;
 
 pub use bsdf::{Bsdf, BsdfSample, TransportMode};
 pub use direct::{LightSample, sample_light};
 pub use film::{RenderSettings, RenderStats, render_image};
 pub use path::PathTracer;
 pub use prepared::PreparedScene;
+pub use visible::{VisiblePoint, first_diffuse_hit, pixels_in_tile_order, visible_points};
