@@ -26,6 +26,8 @@ pub mod image;
 pub mod load;
 pub mod math;
 pub mod paths;
+pub mod photon;
+pub mod raymap;
 pub mod render;
 pub mod sampling;
 pub mod scene;

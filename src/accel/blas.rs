@@ -81,29 +81,23 @@ impl MeshBvh {
             return None;
         }
         let wt = WatertightRay::new(origin, dir);
-        let ray = obvhs::ray::Ray::new(origin, dir, 0.0, t_max);
+        let (ray, back) = traversal_ray(origin, dir, t_max);
         let mut hit = RayHit::none();
         let mut bary = (0.0, 0.0);
         self.bvh.ray_traverse(ray, &mut hit, |r, slot| {
             let [p0, p1, p2] = self.corners[slot];
-            match wt.intersect(p0, p1, p2, 0.0, r.tmax) {
+            match wt.intersect(p0, p1, p2, 0.0, r.tmax - back) {
                 Some((t, b1, b2)) => {
                     bary = (b1, b2);
-                    t
+                    t + back
                 }
                 None => f32::INFINITY,
             }
         });
         // `bary` belongs to the last accepted (closest) candidate: the traversal shortens
         // the ray on every accepted hit, so any later candidate must be closer.
-        (hit.t < t_max).then(|| {
-            (
-                hit.t,
-                self.original[hit.primitive_id as usize],
-                bary.0,
-                bary.1,
-            )
-        })
+        let t = hit.t - back;
+        (hit.t < ray.tmax).then(|| (t, self.original[hit.primitive_id as usize], bary.0, bary.1))
     }
 
     /// True when some triangle is hit with `t` in (0, `t_max`).
@@ -113,11 +107,11 @@ impl MeshBvh {
             return false;
         }
         let wt = WatertightRay::new(origin, dir);
-        let ray = obvhs::ray::Ray::new(origin, dir, 0.0, t_max);
+        let (ray, _) = traversal_ray(origin, dir, t_max);
         !self.bvh.ray_traverse_miss(ray, |_, slot| {
             let [p0, p1, p2] = self.corners[slot];
             match wt.intersect(p0, p1, p2, 0.0, t_max) {
-                Some((t, _, _)) if t < t_max => t,
+                Some((t, _, _)) if t < t_max => 0.0,
                 _ => f32::INFINITY,
             }
         })
@@ -143,4 +137,16 @@ impl MeshBvh {
             }
         );
     }
+}
+
+/// obvhs's 8-wide node test ignores child boxes that the ray leaves before t = 1e-4 (its
+/// `EPSILON`), which would miss triangles just in front of the origin — e.g. the second
+/// wall of a corner seen from a point pushed off the first. The traversal therefore starts
+/// a little behind the origin; the triangle test still uses the real ray. Returns the
+/// traversal ray and how far back (in `t` units) it starts.
+fn traversal_ray(origin: Vec3A, dir: Vec3A, t_max: f32) -> (obvhs::ray::Ray, f32) {
+    const BACK_OFF: f32 = 4e-4;
+    let back = BACK_OFF / dir.length().max(1e-30);
+    let ray = obvhs::ray::Ray::new(origin - dir * back, dir, 0.0, t_max + back);
+    (ray, back)
 }

@@ -1,0 +1,441 @@
+//! Lazy subdivision of leaves, and the two ways a traversal enters a node (lazy or frozen).
+//!
+//! # When a leaf splits
+//! When a `&mut` query enters a leaf holding more than `max_leaf_rays` references, at depth
+//! below `max_depth` and with a box diagonal above `min_extent_fraction` of the root's.
+//!
+//! # Spatial split rule
+//! Median of the midpoints of the rays' parts inside the leaf, on the longest axis of the
+//! leaf box (the box centre if the median is on the boundary). A split after which a child
+//! would still hold every reference of the parent is refused and the next-longest axis is
+//! tried. A ray goes to every child whose padded box its indexed segment meets.
+//!
+//! # Directional split rule and policy
+//! A directional node splits by the *sign* of one direction component (`d[a] < 0` left,
+//! `d[a] ≥ 0` right), on the axis whose sign split is most balanced. Both children keep the
+//! parent's box and every ray goes to exactly one child, so it costs two nodes and no
+//! extra references. For a front-side query with normal `±e_a` one child is then skipped
+//! outright (its direction bounds give `min d·n ≥ 0`); a median threshold would skip
+//! nothing for axis-aligned normals, which is why the sign is used.
+//!
+//! Policy (measured on 200k room rays, front-side kNN k = 50 at floor points): a leaf
+//! holding at most `directional_below_refs` references (default 64 = 2 × 32) prefers the
+//! sign split, so the last level above the leaves culls by direction: −27 % references
+//! examined, ≈ −10 % time. Larger leaves split spatially unless the spatial split is poor:
+//! its expected relative cost `(n_l·V_l + n_r·V_r)/(n·V)` for point queries (≈ ½ when it
+//! separates well, → 1 when long rays straddle the plane) exceeds
+//! `directional_split_cost` (default 0.85; a sign split costs ≈ 5/6 for front-side
+//! queries with axis-aligned normals). A directional split is also taken when no spatial
+//! split separates. Splitting by direction first (octants at the top) examined fewer
+//! references but scored more rays and visited more nodes: slower.
+
+use super::RayMap;
+use super::geometry::Seg;
+use super::node::{Node, NodeKind, dir_bounds, split_box};
+use super::scratch::QueryStats;
+use crate::math::{Aabb, Vec3};
+use crate::paths::{PathStore, RayKey};
+
+/// How a traversal enters nodes: [`Lazy`] refines and stamps, [`Frozen`] only reads.
+pub(crate) trait Access {
+    /// The map being traversed.
+    fn map(&self) -> &RayMap;
+    /// Called before the traversal reads node `i`; may split it.
+    fn enter(&mut self, store: &PathStore, i: u32, stats: &mut QueryStats);
+}
+
+/// Read-only traversal: unsplit leaves are answered as they are.
+pub(crate) struct Frozen<'a>(pub &'a RayMap);
+
+impl Access for Frozen<'_> {
+    #[inline]
+    fn map(&self) -> &RayMap {
+        self.0
+    }
+
+    #[inline]
+    fn enter(&mut self, _store: &PathStore, _i: u32, stats: &mut QueryStats) {
+        stats.nodes_visited += 1;
+    }
+}
+
+/// Refining traversal: stamps the LRU clock and splits big leaves on entry.
+pub(crate) struct Lazy<'a>(pub &'a mut RayMap);
+
+impl<'a> Lazy<'a> {
+    /// Starts a `&mut` query on `map` (advances its epoch).
+    pub fn begin(map: &'a mut RayMap) -> Self {
+        map.begin_epoch();
+        Lazy(map)
+    }
+}
+
+impl Access for Lazy<'_> {
+    #[inline]
+    fn map(&self) -> &RayMap {
+        self.0
+    }
+
+    fn enter(&mut self, store: &PathStore, i: u32, stats: &mut QueryStats) {
+        stats.nodes_visited += 1;
+        let map = &mut *self.0;
+        let epoch = map.epoch;
+        map.arena.nodes[i as usize].last_visit = epoch;
+        if map.wants_split(i) && map.try_split(store, i) {
+            stats.splits += 1;
+        }
+        // Stamp the children too: they may wait in the caller's queue.
+        if let Some(c) = map.arena.nodes[i as usize].children() {
+            map.arena.nodes[c as usize].last_visit = epoch;
+            map.arena.nodes[c as usize + 1].last_visit = epoch;
+        }
+    }
+}
+
+/// What a leaf turns into.
+#[derive(Clone, Copy, Debug)]
+enum Plan {
+    Spatial {
+        axis: usize,
+        pos: f32,
+        nl: usize,
+        nr: usize,
+        cost: f32,
+    },
+    Directional {
+        axis: usize,
+    },
+}
+
+impl RayMap {
+    /// True when node `i` is a leaf that the termination rules allow to split.
+    #[inline]
+    pub(crate) fn wants_split(&self, i: u32) -> bool {
+        let node = &self.arena.nodes[i as usize];
+        match &node.kind {
+            NodeKind::Leaf { refs, settled } => {
+                !settled
+                    && refs.len() > self.settings.max_leaf_rays
+                    && node.depth < self.settings.max_depth
+                    && node.bounds.diagonal() > self.min_diagonal
+            }
+            _ => false,
+        }
+    }
+
+    /// Refines every leaf the rules (and the budget) allow, top down.
+    pub(crate) fn refine_all(&mut self, store: &PathStore) {
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            if self.wants_split(i) {
+                self.try_split(store, i);
+            }
+            if let Some(c) = self.arena.nodes[i as usize].children() {
+                stack.extend([c, c + 1]);
+            }
+        }
+    }
+
+    /// Splits leaf `i` (dropping its stale keys) if a useful split exists and fits in the
+    /// budget; returns whether it split. A leaf that no split separates is marked settled.
+    pub(crate) fn try_split(&mut self, store: &PathStore, i: u32) -> bool {
+        let idx = i as usize;
+        let NodeKind::Leaf { refs, .. } = &mut self.arena.nodes[idx].kind else {
+            return false;
+        };
+        let mut refs = std::mem::take(refs);
+        let mut segs = std::mem::take(&mut self.split_segs);
+        segs.clear();
+        // Keep the live, indexed rays, in step with their segments.
+        let before = refs.len();
+        refs.retain(|&k| match store.ray(k).and_then(|r| self.seg(r)) {
+            Some(s) => {
+                segs.push(s);
+                true
+            }
+            None => false,
+        });
+        self.ref_total -= before - refs.len();
+        let n = refs.len();
+        let plan = if n > self.settings.max_leaf_rays {
+            self.plan_split(i, &segs)
+        } else {
+            None
+        };
+        let Some(plan) = plan else {
+            let settled = n > self.settings.max_leaf_rays;
+            self.arena.nodes[idx].kind = NodeKind::Leaf { refs, settled };
+            self.split_segs = segs;
+            return false;
+        };
+        // Make room in the budget, or give up for now.
+        let extra_refs = match plan {
+            Plan::Spatial { nl, nr, .. } => nl + nr - n,
+            Plan::Directional { .. } => 0,
+        };
+        let extra = super::budget::bytes(2, extra_refs);
+        if !self.fits(extra) && !self.make_room(store, extra, Some(self.epoch)) {
+            self.stats.budget_refusals += 1;
+            self.arena.nodes[idx].kind = NodeKind::Leaf {
+                refs,
+                settled: false,
+            };
+            self.split_segs = segs;
+            return false;
+        }
+        self.install(i, plan, refs, &segs);
+        self.split_segs = segs;
+        true
+    }
+
+    /// Chooses the split of leaf `i` over the rays `segs`, or `None`.
+    fn plan_split(&mut self, i: u32, segs: &[Seg]) -> Option<Plan> {
+        let spatial = self.plan_spatial(i, segs);
+        let directional = if self.settings.enable_directional_splits {
+            match spatial {
+                Some(Plan::Spatial { cost, .. })
+                    if cost <= self.settings.directional_split_cost
+                        && segs.len() > self.settings.directional_below_refs =>
+                {
+                    None
+                }
+                _ => plan_directional(segs),
+            }
+        } else {
+            None
+        };
+        directional.or(spatial)
+    }
+
+    /// The median-midpoint spatial split on the longest axis that separates, or `None`.
+    fn plan_spatial(&mut self, i: u32, segs: &[Seg]) -> Option<Plan> {
+        let node = &self.arena.nodes[i as usize];
+        let b = node.bounds;
+        let pb = self.padded(&b);
+        let n = segs.len();
+        let ext = b.extent();
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by(|&a, &c| ext[c].total_cmp(&ext[a]));
+        let vals = &mut self.split_vals;
+        for axis in axes {
+            let (lo, hi) = (b.min[axis], b.max[axis]);
+            if hi <= lo {
+                continue;
+            }
+            // Median of the midpoints of the parts inside the leaf.
+            vals.clear();
+            vals.extend(segs.iter().map(|s| {
+                let (ta, tb) = s.clip(&pb).unwrap_or((s.t0, s.t1));
+                s.o[axis] + s.d[axis] * (0.5 * (ta + tb))
+            }));
+            let (_, med, _) = vals.select_nth_unstable_by(n / 2, f32::total_cmp);
+            let mut pos = *med;
+            if !(pos > lo && pos < hi) {
+                pos = 0.5 * (lo + hi);
+            }
+            if !(pos > lo && pos < hi) {
+                continue;
+            }
+            // Count both sides; refuse a split that leaves a child with every reference.
+            let (bl, br) = split_box(&b, axis, pos);
+            let (pl, pr) = (
+                geometry_padded(self.pad, &bl),
+                geometry_padded(self.pad, &br),
+            );
+            let mut nl = 0;
+            let mut nr = 0;
+            for s in segs {
+                nl += usize::from(s.overlaps(&pl));
+                nr += usize::from(s.overlaps(&pr));
+            }
+            if nl.max(nr) < n {
+                let cost =
+                    (nl as f32 * (pos - lo) + nr as f32 * (hi - pos)) / (n as f32 * (hi - lo));
+                return Some(Plan::Spatial {
+                    axis,
+                    pos,
+                    nl,
+                    nr,
+                    cost,
+                });
+            }
+        }
+        None
+    }
+
+    /// Replaces leaf `i` by an interior node with two new leaf children.
+    fn install(&mut self, i: u32, plan: Plan, refs: Vec<RayKey>, segs: &[Seg]) {
+        let idx = i as usize;
+        let (bounds, depth) = (self.arena.nodes[idx].bounds, self.arena.nodes[idx].depth);
+        let n = refs.len();
+        // Distribute the references (with their directions, for the children's bounds).
+        let mut left: Vec<(RayKey, Vec3)> = Vec::new();
+        let mut right: Vec<(RayKey, Vec3)> = Vec::new();
+        let boxes = match plan {
+            Plan::Spatial {
+                axis, pos, nl, nr, ..
+            } => {
+                let (bl, br) = split_box(&bounds, axis, pos);
+                let (pl, pr) = (self.padded(&bl), self.padded(&br));
+                left.reserve_exact(nl);
+                right.reserve_exact(nr);
+                for (&k, s) in refs.iter().zip(segs) {
+                    if s.overlaps(&pl) {
+                        left.push((k, s.d));
+                    }
+                    if s.overlaps(&pr) {
+                        right.push((k, s.d));
+                    }
+                }
+                self.stats.spatial_splits += 1;
+                (bl, br)
+            }
+            Plan::Directional { axis } => {
+                for (&k, s) in refs.iter().zip(segs) {
+                    if s.d[axis] < 0.0 {
+                        left.push((k, s.d));
+                    } else {
+                        right.push((k, s.d));
+                    }
+                }
+                self.stats.directional_splits += 1;
+                (bounds, bounds)
+            }
+        };
+        let added = left.len() + right.len();
+        // Allocate the pair and turn the leaf into an interior node.
+        let c = self.arena.alloc_pair();
+        let epoch = self.epoch;
+        let make = |b, side: Vec<(RayKey, Vec3)>| {
+            let dirs = dir_bounds(side.iter().map(|p| p.1));
+            Node::leaf(
+                b,
+                dirs,
+                side.into_iter().map(|p| p.0).collect(),
+                depth + 1,
+                epoch,
+            )
+        };
+        self.arena.nodes[c as usize] = make(boxes.0, left);
+        self.arena.nodes[c as usize + 1] = make(boxes.1, right);
+        self.arena.nodes[idx].kind = match plan {
+            Plan::Spatial { axis, pos, .. } => NodeKind::Spatial {
+                axis: axis as u8,
+                pos,
+                children: c,
+            },
+            Plan::Directional { axis } => NodeKind::Directional {
+                axis: axis as u8,
+                threshold: 0.0,
+                children: c,
+            },
+        };
+        self.arena.live += 2;
+        self.ref_total = self.ref_total + added - n;
+    }
+}
+
+/// `b` grown by `pad` (a free function so it can be called while `split_vals` is borrowed).
+#[inline]
+fn geometry_padded(pad: f32, b: &Aabb) -> Aabb {
+    super::geometry::padded(b, pad)
+}
+
+/// The most balanced sign split of the directions, or `None` if every axis is one-signed.
+fn plan_directional(segs: &[Seg]) -> Option<Plan> {
+    let n = segs.len();
+    let mut best: Option<(usize, usize)> = None;
+    for axis in 0..3 {
+        let neg = segs.iter().filter(|s| s.d[axis] < 0.0).count();
+        let balance = neg.min(n - neg);
+        if balance > 0 && best.is_none_or(|(_, b)| balance > b) {
+            best = Some((axis, balance));
+        }
+    }
+    best.map(|(axis, _)| Plan::Directional { axis })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::math::Aabb;
+    use crate::paths::{RayFlags, StoredRay};
+    use crate::raymap::RayMapSettings;
+
+    fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
+        StoredRay {
+            origin: o,
+            dir: d.normalize(),
+            length,
+            power: Rgb::WHITE,
+            path: 0,
+            end_instance: 0,
+            bounce: 0,
+            flags: RayFlags::default(),
+        }
+    }
+
+    fn settings() -> RayMapSettings {
+        RayMapSettings {
+            max_leaf_rays: 4,
+            ..RayMapSettings::default()
+        }
+    }
+
+    #[test]
+    fn a_split_that_separates_nothing_is_refused_and_settles() {
+        // Identical rays: every plane through them keeps all references on one side.
+        let mut store = PathStore::default();
+        store.push_path(0, vec![ray(Vec3::splat(0.5), Vec3::X, 0.1); 20]);
+        let mut map = RayMap::new(&store, Aabb::new(Vec3::ZERO, Vec3::ONE), settings());
+        assert!(!map.try_split(&store, 0));
+        assert!(!map.wants_split(0), "settled");
+        assert_eq!(map.node_count(), 1);
+        map.validate(&store).unwrap();
+    }
+
+    #[test]
+    fn opposite_rays_at_one_place_split_by_direction() {
+        // Rays through the same point in opposite directions: no spatial split separates
+        // them, the sign of d_x does.
+        let mut store = PathStore::default();
+        let rays = (0..20).map(|i| {
+            let s = if i % 2 == 0 { 1.0 } else { -1.0 };
+            ray(Vec3::splat(0.5), Vec3::new(s, 0.01 * i as f32, 0.0), 0.05)
+        });
+        store.push_path(0, rays.collect::<Vec<_>>());
+        let mut map = RayMap::new(&store, Aabb::new(Vec3::ZERO, Vec3::ONE), settings());
+        map.refine_all(&store);
+        assert!(map.stats().directional_splits >= 1, "{:?}", map.stats());
+        map.validate(&store).unwrap();
+        // Without directional splits the same rays stay in a settled leaf or split spatially.
+        let off = RayMapSettings {
+            enable_directional_splits: false,
+            ..settings()
+        };
+        let mut plain = RayMap::new(&store, Aabb::new(Vec3::ZERO, Vec3::ONE), off);
+        plain.refine_all(&store);
+        assert_eq!(plain.stats().directional_splits, 0);
+        plain.validate(&store).unwrap();
+    }
+
+    #[test]
+    fn a_spatial_split_partitions_the_box_and_duplicates_straddlers() {
+        let mut store = PathStore::default();
+        let rays = (0..10).map(|i| ray(Vec3::new(0.05 + 0.1 * i as f32, 0.5, 0.5), Vec3::Y, 0.01));
+        let mut all: Vec<StoredRay> = rays.collect();
+        all.push(ray(Vec3::new(0.0, 0.4, 0.5), Vec3::X, 1.0));
+        store.push_path(0, all);
+        let off = RayMapSettings {
+            enable_directional_splits: false,
+            ..settings()
+        };
+        let mut map = RayMap::new(&store, Aabb::new(Vec3::ZERO, Vec3::ONE), off);
+        assert!(map.try_split(&store, 0));
+        assert_eq!(map.node_count(), 3);
+        // The long ray along x is referenced by both children.
+        assert_eq!(map.reference_count(), 12);
+        map.validate(&store).unwrap();
+    }
+}

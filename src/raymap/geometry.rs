@@ -1,0 +1,286 @@
+//! Ray–domain tests, metric distances and node lower bounds.
+//!
+//! Every length is in metres. A ray is seen here as a [`Seg`]: origin, unit direction and
+//! the *indexed interval* `[t0, t1]` of its parameter (the part of `[0, length + extension]`
+//! inside the map's root box, see [`super::RayMap::indexed_interval`]). All query semantics
+//! are defined on that interval, so the tree and a brute-force scan agree exactly.
+
+use crate::math::{Aabb, Vec3};
+
+/// Direction components smaller than this are treated as parallel to the slab (the ray
+/// moves less than 1e-30 m per metre along that axis).
+const PARALLEL: f32 = 1e-30;
+
+/// `a · b` summed in a fixed order (x, y, z) without fused multiply-add, so that the
+/// direction-box bound in [`dir_box_all_back`] is provably monotone against it.
+#[inline]
+#[must_use]
+pub(crate) fn dot3(a: Vec3, b: Vec3) -> f32 {
+    a.x * b.x + a.y * b.y + a.z * b.z
+}
+
+/// Clips the parameter interval `[t0, t1]` of the ray `o + t·d` against the closed box `b`;
+/// `None` when the clipped interval is empty.
+#[inline]
+#[must_use]
+pub(crate) fn clip_interval(o: Vec3, d: Vec3, t0: f32, t1: f32, b: &Aabb) -> Option<(f32, f32)> {
+    let (mut t0, mut t1) = (t0, t1);
+    for a in 0..3 {
+        let (oa, da, lo, hi) = (o[a], d[a], b.min[a], b.max[a]);
+        if da.abs() < PARALLEL {
+            if oa < lo || oa > hi {
+                return None;
+            }
+            continue;
+        }
+        let inv = 1.0 / da;
+        let (mut tn, mut tf) = ((lo - oa) * inv, (hi - oa) * inv);
+        if tn > tf {
+            std::mem::swap(&mut tn, &mut tf);
+        }
+        t0 = t0.max(tn);
+        t1 = t1.min(tf);
+        if t0 > t1 {
+            return None;
+        }
+    }
+    Some((t0, t1))
+}
+
+/// A ray restricted to its indexed interval: `o + t·d` for `t` in `[t0, t1]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Seg {
+    /// Origin, metres.
+    pub o: Vec3,
+    /// Unit direction.
+    pub d: Vec3,
+    /// Start of the indexed interval, metres along `d`.
+    pub t0: f32,
+    /// End of the indexed interval, metres along `d` (finite).
+    pub t1: f32,
+}
+
+impl Seg {
+    /// The point at parameter `t`.
+    #[inline]
+    #[must_use]
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.o + self.d * t
+    }
+
+    /// The part of the interval inside the closed box `b`.
+    #[inline]
+    #[must_use]
+    pub fn clip(&self, b: &Aabb) -> Option<(f32, f32)> {
+        clip_interval(self.o, self.d, self.t0, self.t1, b)
+    }
+
+    /// True when the segment meets the closed box `b`.
+    #[inline]
+    #[must_use]
+    pub fn overlaps(&self, b: &Aabb) -> bool {
+        self.clip(b).is_some()
+    }
+
+    /// Distance from `x` to the closest point of the segment.
+    #[inline]
+    #[must_use]
+    pub fn segment_distance(&self, x: Vec3) -> f32 {
+        let t = dot3(x - self.o, self.d).clamp(self.t0, self.t1);
+        (self.at(t) - x).length()
+    }
+
+    /// Distance from `x` to the supporting line, defined only when the foot of the
+    /// perpendicular lies on the indexed interval (then it equals the segment distance).
+    #[inline]
+    #[must_use]
+    pub fn line_distance(&self, x: Vec3) -> Option<f32> {
+        let t = dot3(x - self.o, self.d);
+        (t >= self.t0 && t <= self.t1).then(|| (self.at(t) - x).length())
+    }
+
+    /// Distance from `x` to where the ray crosses the plane through `x` with unit normal
+    /// `n`, defined only when the crossing parameter lies on the indexed interval.
+    #[inline]
+    #[must_use]
+    pub fn plane_distance(&self, x: Vec3, n: Vec3) -> Option<f32> {
+        let dn = dot3(self.d, n);
+        if dn == 0.0 {
+            return None;
+        }
+        let t = dot3(x - self.o, n) / dn;
+        (t >= self.t0 && t <= self.t1).then(|| (self.at(t) - x).length())
+    }
+
+    /// True when the segment meets the half-ball `{|p − x| ≤ r, (p − x)·n ≥ 0}`.
+    #[must_use]
+    pub fn meets_half_ball(&self, x: Vec3, n: Vec3, r: f32) -> bool {
+        // Clip the interval to the front half-space a + t·b ≥ 0.
+        let a = dot3(self.o - x, n);
+        let b = dot3(self.d, n);
+        let (mut ta, mut tb) = (self.t0, self.t1);
+        if b == 0.0 {
+            if a < 0.0 {
+                return false;
+            }
+        } else {
+            let tp = -a / b;
+            if b > 0.0 {
+                ta = ta.max(tp);
+            } else {
+                tb = tb.min(tp);
+            }
+            if ta > tb {
+                return false;
+            }
+        }
+        // Then the closest point of the clipped part must be inside the ball.
+        let t = dot3(x - self.o, self.d).clamp(ta, tb);
+        (self.at(t) - x).length() <= r
+    }
+}
+
+/// `b` grown by `pad` on every side.
+#[inline]
+#[must_use]
+pub(crate) fn padded(b: &Aabb, pad: f32) -> Aabb {
+    Aabb::new(b.min - Vec3::splat(pad), b.max + Vec3::splat(pad))
+}
+
+/// Euclidean distance from `x` to the closed box `b` (0 inside); a lower bound of every
+/// metric for any point of a ray inside `b`.
+#[inline]
+#[must_use]
+pub(crate) fn box_distance(x: Vec3, b: &Aabb) -> f32 {
+    let d = (b.min - x).max(x - b.max).max(Vec3::ZERO);
+    d.length()
+}
+
+/// Range of `(p − x)·n` over the points `p` of box `b`, as `(min, max)`.
+#[inline]
+#[must_use]
+fn plane_range(x: Vec3, n: Vec3, b: &Aabb) -> (f32, f32) {
+    let lo = b.min - x;
+    let hi = b.max - x;
+    let mut min = 0.0;
+    let mut max = 0.0;
+    for a in 0..3 {
+        let (p, q) = (lo[a] * n[a], hi[a] * n[a]);
+        min += p.min(q);
+        max += p.max(q);
+    }
+    (min, max)
+}
+
+/// True when the plane through `x` with normal `n` meets the closed box `b`.
+#[inline]
+#[must_use]
+pub(crate) fn plane_meets_box(x: Vec3, n: Vec3, b: &Aabb) -> bool {
+    let (min, max) = plane_range(x, n, b);
+    min <= 0.0 && max >= 0.0
+}
+
+/// True when the whole box lies strictly behind the plane through `x` with normal `n`.
+#[inline]
+#[must_use]
+pub(crate) fn box_behind(x: Vec3, n: Vec3, b: &Aabb) -> bool {
+    plane_range(x, n, b).1 < 0.0
+}
+
+/// True when no direction in the box `[dmin, dmax]` has `d·n < 0`, i.e. the minimum of
+/// `d·n` over the box is `≥ 0`, so a front-side query with normal `n` can skip it.
+///
+/// Each term `n_i·dmin_i` (or `n_i·dmax_i` for `n_i < 0`) is ≤ `n_i·d_i` after rounding,
+/// and rounded sums are monotone, so the bound is exact against [`dot3`].
+#[inline]
+#[must_use]
+pub(crate) fn dir_box_all_back(n: Vec3, dmin: Vec3, dmax: Vec3) -> bool {
+    let pick = |a: usize| if n[a] >= 0.0 { dmin[a] } else { dmax[a] };
+    let lo = Vec3::new(pick(0), pick(1), pick(2));
+    dot3(lo, n) >= 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg(o: Vec3, d: Vec3, t1: f32) -> Seg {
+        Seg {
+            o,
+            d: d.normalize(),
+            t0: 0.0,
+            t1,
+        }
+    }
+
+    #[test]
+    fn clip_against_box() {
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let s = seg(Vec3::new(-1.0, 0.5, 0.5), Vec3::X, 10.0);
+        assert_eq!(s.clip(&b), Some((1.0, 2.0)));
+        let short = seg(Vec3::new(-1.0, 0.5, 0.5), Vec3::X, 0.5);
+        assert_eq!(short.clip(&b), None);
+        let parallel_outside = seg(Vec3::new(-1.0, 2.0, 0.5), Vec3::X, 10.0);
+        assert_eq!(parallel_outside.clip(&b), None);
+        let touching = seg(Vec3::new(-1.0, 1.0, 0.5), Vec3::X, 10.0);
+        assert_eq!(touching.clip(&b), Some((1.0, 2.0)));
+    }
+
+    #[test]
+    fn metrics_on_a_simple_segment() {
+        // Segment from the origin along +x for 2 m; query point above its middle / beyond.
+        let s = seg(Vec3::ZERO, Vec3::X, 2.0);
+        let x = Vec3::new(1.0, 1.0, 0.0);
+        assert!((s.segment_distance(x) - 1.0).abs() < 1e-6);
+        assert_eq!(s.line_distance(x), Some(1.0));
+        let beyond = Vec3::new(3.0, 1.0, 0.0);
+        assert!((s.segment_distance(beyond) - 2f32.sqrt()).abs() < 1e-6);
+        assert_eq!(
+            s.line_distance(beyond),
+            None,
+            "foot beyond the end is not counted"
+        );
+        // Plane x = 1.5 with normal −x: crossing at (1.5, 0, 0).
+        let p = Vec3::new(1.5, 0.3, 0.4);
+        assert!((s.plane_distance(p, -Vec3::X).unwrap_or(9.0) - 0.5).abs() < 1e-6);
+        assert_eq!(s.plane_distance(Vec3::new(2.5, 0.0, 0.0), -Vec3::X), None);
+        assert_eq!(
+            s.plane_distance(p, Vec3::Y),
+            None,
+            "parallel ray never crosses"
+        );
+    }
+
+    #[test]
+    fn half_ball_needs_the_front_side() {
+        // A segment passing 0.5 m below x (behind the normal +y) misses the half-ball.
+        let s = seg(Vec3::new(-2.0, -0.5, 0.0), Vec3::X, 4.0);
+        assert!(!s.meets_half_ball(Vec3::ZERO, Vec3::Y, 1.0));
+        assert!(s.meets_half_ball(Vec3::ZERO, -Vec3::Y, 1.0));
+        // A segment crossing the plane inside the ball meets it from either side.
+        let c = seg(Vec3::new(0.2, -1.0, 0.0), Vec3::Y, 2.0);
+        assert!(c.meets_half_ball(Vec3::ZERO, Vec3::Y, 0.3));
+        assert!(!c.meets_half_ball(Vec3::ZERO, Vec3::Y, 0.1));
+    }
+
+    #[test]
+    fn box_bounds() {
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        assert_eq!(box_distance(Vec3::splat(0.5), &b), 0.0);
+        assert!((box_distance(Vec3::new(2.0, 0.5, 0.5), &b) - 1.0).abs() < 1e-6);
+        assert!(plane_meets_box(Vec3::splat(0.5), Vec3::Y, &b));
+        assert!(!plane_meets_box(Vec3::new(0.0, 2.0, 0.0), Vec3::Y, &b));
+        assert!(box_behind(Vec3::new(0.0, 2.0, 0.0), Vec3::Y, &b));
+        assert!(!box_behind(Vec3::new(0.0, 2.0, 0.0), -Vec3::Y, &b));
+    }
+
+    #[test]
+    fn direction_box_skip_is_exact() {
+        // All directions with d_y ≥ 0 are back-facing for the normal +y.
+        let (dmin, dmax) = (Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.0, 1.0));
+        assert!(dir_box_all_back(Vec3::Y, dmin, dmax));
+        assert!(!dir_box_all_back(-Vec3::Y, dmin, dmax));
+        let tilted = Vec3::new(0.1, 1.0, 0.0).normalize();
+        assert!(!dir_box_all_back(tilted, dmin, dmax));
+    }
+}

@@ -1,0 +1,519 @@
+//! k-nearest-ray queries under three metrics, with coherent warm starts.
+//!
+//! # Traversal
+//! Best-first: a min-queue of nodes keyed by a lower bound of the metric over the node's
+//! padded box (the box distance; `∞`, i.e. skipped, when the tangent plane misses the box or
+//! a front-side query meets a node whose direction bounds hold no `d·n < 0`), and a bounded
+//! set of the k best candidates. The search stops when the smallest key exceeds the
+//! current k-th distance. Candidates are ordered by `(distance, key)`, so the answer is the
+//! unique k smallest under that order: independent of tree shape, budget and warm start.
+//!
+//! # Why the box bound is exact
+//! A node's bound is only valid if the point that realises the metric lies on the indexed
+//! part of the ray, because only there is the ray referenced by the leaf holding that
+//! point. That holds for the segment metric (closest point of the indexed segment) and for
+//! the tangent-plane metric (crossing inside the indexed interval, by definition). For the
+//! supporting-line metric it would fail for rays whose perpendicular foot lies beyond the
+//! indexed part (the line passes near `x` where no leaf references the ray), so
+//! [`Metric::Line`] counts only rays whose foot lies on the indexed interval; those rays
+//! have line distance = segment distance, and the bound is exact again.
+//!
+//! # Candidate sets
+//! [`CandidateSet::Heap`] keeps a max-heap of at most k; [`CandidateSet::NthElement`] appends
+//! to a buffer of at most 2k and, when full, selects the k best with
+//! `select_nth_unstable` (the "N-median" search); it also prunes before expanding a node
+//! whenever it holds more than k, so both sets expand exactly the same nodes (best-first
+//! search expands only nodes whose bound is below the final k-th distance).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use slotmap::Key;
+
+use super::build::{Access, Frozen, Lazy};
+use super::geometry::{box_distance, dot3, plane_meets_box};
+use super::node::NodeKind;
+use super::scratch::{QueryScratch, QueryStats};
+use super::{Neighbor, RayMap};
+use crate::math::Vec3;
+use crate::paths::{PathStore, RayKey, StoredRay};
+
+/// The distance a kNN query ranks rays by (metres).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Metric {
+    /// `|p* − x|` where the ray crosses the plane through `x` with normal `n`; only rays
+    /// whose crossing lies on the indexed interval count (kNN form of the disc).
+    TangentPlane,
+    /// Distance from `x` to the indexed segment (kNN form of the ball / half-ball).
+    Segment,
+    /// Distance from `x` to the supporting line, counted only for rays whose closest line
+    /// point lies on the indexed interval (this restriction keeps box pruning exact; see the
+    /// module docs). The kNN form of a cylinder around each ray.
+    Line,
+}
+
+/// How a kNN query keeps its k best candidates (answers are the same).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CandidateSet {
+    /// A binary max-heap of at most k candidates.
+    #[default]
+    Heap,
+    /// A buffer of at most 2k candidates pruned to k by N-th element selection.
+    NthElement,
+}
+
+/// A k-nearest query. Points in metres; `normal` unit length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KnnQuery {
+    /// The query point.
+    pub point: Vec3,
+    /// Unit surface normal: the plane of [`Metric::TangentPlane`] and the front-side rule;
+    /// ignored otherwise.
+    pub normal: Vec3,
+    /// The ranking metric.
+    pub metric: Metric,
+    /// Number of neighbours wanted.
+    pub k: usize,
+    /// Count only rays arriving from the front, `d·normal < 0`.
+    pub front_side: bool,
+    /// Rays farther than this (metres) are never returned (`∞` for no limit).
+    pub max_distance: f32,
+}
+
+impl KnnQuery {
+    /// A surface query at `point` with unit `normal`, front side only, no distance limit.
+    #[must_use]
+    pub fn surface(point: Vec3, normal: Vec3, metric: Metric, k: usize) -> Self {
+        KnnQuery {
+            point,
+            normal,
+            metric,
+            k,
+            front_side: true,
+            max_distance: f32::INFINITY,
+        }
+    }
+
+    /// A free-space query at `point` (segment or line metric), no distance limit.
+    #[must_use]
+    pub fn free(point: Vec3, metric: Metric, k: usize) -> Self {
+        debug_assert!(
+            metric != Metric::TangentPlane,
+            "the tangent plane needs a normal"
+        );
+        KnnQuery {
+            point,
+            normal: Vec3::ZERO,
+            metric,
+            k,
+            front_side: false,
+            max_distance: f32::INFINITY,
+        }
+    }
+
+    fn debug_check(&self) {
+        debug_assert!(self.point.is_finite() && !self.max_distance.is_nan());
+        if self.front_side || self.metric == Metric::TangentPlane {
+            debug_assert!((self.normal.length() - 1.0).abs() < 1e-3, "unit normal");
+        }
+    }
+}
+
+/// A candidate: ordered by distance, then by key bits (a total order, so answers are
+/// unique).
+#[derive(Clone, Copy, Debug)]
+struct Cand {
+    d: f32,
+    id: u64,
+    key: RayKey,
+}
+
+impl Cand {
+    fn new(d: f32, key: RayKey) -> Self {
+        Cand {
+            d,
+            id: key.data().as_ffi(),
+            key,
+        }
+    }
+}
+
+impl PartialEq for Cand {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Cand {}
+impl PartialOrd for Cand {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Cand {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.d.total_cmp(&o.d).then(self.id.cmp(&o.id))
+    }
+}
+
+/// A queued node, ordered so that `BinaryHeap` pops the smallest bound first.
+#[derive(Clone, Copy, Debug)]
+struct Queued {
+    lb: f32,
+    node: u32,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Queued {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.lb.total_cmp(&self.lb).then(o.node.cmp(&self.node))
+    }
+}
+
+/// Reusable state of kNN queries: node queue, candidate storage, dedupe stamps and, for
+/// coherent queries, the previous answer. Once warmed up a query allocates nothing. One
+/// per thread (or per coherent query stream).
+#[derive(Clone, Debug, Default)]
+pub struct KnnState {
+    base: QueryScratch,
+    queue: BinaryHeap<Queued>,
+    heap: BinaryHeap<Cand>,
+    buf: Vec<Cand>,
+    prev: Vec<RayKey>,
+}
+
+impl KnnState {
+    /// Empty state (it grows on first use).
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Counters of the last query.
+    #[must_use]
+    pub fn stats(&self) -> QueryStats {
+        self.base.stats()
+    }
+
+    /// Forgets the previous answer (the next coherent query starts cold).
+    pub fn reset_coherence(&mut self) {
+        self.prev.clear();
+    }
+}
+
+/// The bounded candidate set during one query.
+struct Best<'s> {
+    mode: super::CandidateSet,
+    k: usize,
+    /// Inclusive cap on accepted distances (max distance or warm-start bound).
+    cap: f32,
+    heap: &'s mut BinaryHeap<Cand>,
+    buf: &'s mut Vec<Cand>,
+    /// The k-th best of the nth-element buffer after its last pruning.
+    kth: Option<Cand>,
+}
+
+impl Best<'_> {
+    /// The current k-th candidate, if k are known.
+    #[inline]
+    fn kth(&self) -> Option<Cand> {
+        match self.mode {
+            super::CandidateSet::Heap => (self.heap.len() == self.k)
+                .then(|| self.heap.peek().copied())
+                .flatten(),
+            super::CandidateSet::NthElement => self.kth,
+        }
+    }
+
+    /// Nodes with a lower bound above this cannot hold a better ray.
+    #[inline]
+    fn bound(&self) -> f32 {
+        self.kth().map_or(self.cap, |c| c.d.min(self.cap))
+    }
+
+    /// Offers a ray at distance `d`.
+    #[inline]
+    fn offer(&mut self, c: Cand) {
+        if c.d > self.cap {
+            return;
+        }
+        match self.mode {
+            super::CandidateSet::Heap => {
+                if self.heap.len() < self.k {
+                    self.heap.push(c);
+                } else if let Some(mut top) = self.heap.peek_mut()
+                    && c < *top
+                {
+                    *top = c;
+                }
+            }
+            super::CandidateSet::NthElement => {
+                if self.kth.is_some_and(|t| c >= t) {
+                    return;
+                }
+                self.buf.push(c);
+                if self.buf.len() >= 2 * self.k {
+                    self.prune();
+                }
+            }
+        }
+    }
+
+    /// Keeps the k best of the buffer and records the k-th.
+    fn prune(&mut self) {
+        let k = self.k;
+        if self.buf.len() > k {
+            self.buf.select_nth_unstable(k - 1);
+            self.buf.truncate(k);
+        }
+        if self.buf.len() == k {
+            self.kth = self.buf.iter().max().copied();
+        }
+    }
+
+    /// Writes the answer, sorted ascending.
+    fn finish(&mut self, out: &mut Vec<Neighbor>) {
+        if self.mode == super::CandidateSet::Heap {
+            self.buf.clear();
+            self.buf.extend(self.heap.drain());
+        } else if self.buf.len() > self.k {
+            self.prune();
+        }
+        self.buf.sort_unstable();
+        out.extend(self.buf.iter().map(|c| Neighbor {
+            key: c.key,
+            distance: c.d,
+        }));
+    }
+}
+
+impl RayMap {
+    /// The k nearest rays to the query point under its metric, ascending by distance
+    /// (ties by key) into `out` (cleared). Splits the leaves the query reaches as needed.
+    pub fn knn(
+        &mut self,
+        store: &PathStore,
+        q: &KnnQuery,
+        state: &mut KnnState,
+        out: &mut Vec<Neighbor>,
+    ) {
+        knn_search(&mut Lazy::begin(self), store, q, state, out, false);
+    }
+
+    /// Like [`RayMap::knn`] without modifying the map.
+    pub fn knn_frozen(
+        &self,
+        store: &PathStore,
+        q: &KnnQuery,
+        state: &mut KnnState,
+        out: &mut Vec<Neighbor>,
+    ) {
+        knn_search(&mut Frozen(self), store, q, state, out, false);
+    }
+
+    /// Like [`RayMap::knn`], warm-started from the previous answer kept in `state`: the
+    /// previous rays are re-scored at the new point and seeded as candidates, so when k of
+    /// them are valid the k-th of their distances bounds the search from the start (a
+    /// valid upper bound, since those rays exist). The answer equals a cold query.
+    pub fn knn_coherent(
+        &mut self,
+        store: &PathStore,
+        q: &KnnQuery,
+        state: &mut KnnState,
+        out: &mut Vec<Neighbor>,
+    ) {
+        knn_search(&mut Lazy::begin(self), store, q, state, out, true);
+    }
+
+    /// Like [`RayMap::knn_coherent`] without modifying the map.
+    pub fn knn_coherent_frozen(
+        &self,
+        store: &PathStore,
+        q: &KnnQuery,
+        state: &mut KnnState,
+        out: &mut Vec<Neighbor>,
+    ) {
+        knn_search(&mut Frozen(self), store, q, state, out, true);
+    }
+
+    /// The metric distance of `ray` for `q`, if the ray counts.
+    #[inline]
+    pub(crate) fn knn_score(&self, ray: &StoredRay, q: &KnnQuery) -> Option<f32> {
+        if q.front_side && dot3(ray.dir, q.normal) >= 0.0 {
+            return None;
+        }
+        let s = self.seg(ray)?;
+        match q.metric {
+            Metric::TangentPlane => s.plane_distance(q.point, q.normal),
+            Metric::Segment => Some(s.segment_distance(q.point)),
+            Metric::Line => s.line_distance(q.point),
+        }
+    }
+
+    /// A lower bound of the metric over node `i`, or `None` when no counted ray can have
+    /// its metric point in the node.
+    #[inline]
+    fn knn_bound(&self, i: u32, q: &KnnQuery) -> Option<f32> {
+        if q.front_side && self.all_back(i, q.normal) {
+            return None;
+        }
+        let b = self.padded(&self.arena.nodes[i as usize].bounds);
+        if q.metric == Metric::TangentPlane && !plane_meets_box(q.point, q.normal, &b) {
+            return None;
+        }
+        Some(box_distance(q.point, &b))
+    }
+}
+
+/// The best-first kNN traversal shared by every mode.
+fn knn_search<A: Access>(
+    acc: &mut A,
+    store: &PathStore,
+    q: &KnnQuery,
+    state: &mut KnnState,
+    out: &mut Vec<Neighbor>,
+    coherent: bool,
+) {
+    q.debug_check();
+    out.clear();
+    let KnnState {
+        base,
+        queue,
+        heap,
+        buf,
+        prev,
+    } = state;
+    base.begin();
+    queue.clear();
+    heap.clear();
+    buf.clear();
+    if q.k == 0 {
+        prev.clear();
+        return;
+    }
+    let mut best = Best {
+        mode: acc.map().settings.candidate_set,
+        k: q.k,
+        cap: q.max_distance,
+        heap,
+        buf,
+        kth: None,
+    };
+    // Seed the previous answer, re-scored at the new point.
+    if coherent {
+        for &key in prev.iter() {
+            if let Some(ray) = store.ray(key)
+                && base.first_visit(key)
+                && let Some(d) = acc.map().knn_score(ray, q)
+            {
+                best.offer(Cand::new(d, key));
+            }
+        }
+        if best.mode == super::CandidateSet::NthElement {
+            best.prune();
+        }
+    }
+    // Best-first traversal.
+    if let Some(lb) = acc.map().knn_bound(0, q) {
+        queue.push(Queued { lb, node: 0 });
+    }
+    while let Some(Queued { lb, node }) = queue.pop() {
+        // Before expanding, tighten a stale nth-element bound (keeps expansions minimal).
+        if lb <= best.bound() && best.buf.len() > best.k {
+            best.prune();
+        }
+        if lb > best.bound() {
+            break;
+        }
+        acc.enter(store, node, &mut base.stats);
+        let map = acc.map();
+        let n = &map.arena.nodes[node as usize];
+        match &n.kind {
+            NodeKind::Leaf { refs, .. } => {
+                for &key in refs {
+                    base.stats.rays_tested += 1;
+                    if base.seen(key) {
+                        continue;
+                    }
+                    let Some(ray) = store.ray(key) else {
+                        continue;
+                    };
+                    base.mark(key);
+                    base.stats.rays_scored += 1;
+                    if let Some(d) = map.knn_score(ray, q) {
+                        best.offer(Cand::new(d, key));
+                    }
+                }
+            }
+            NodeKind::Spatial { children, .. } | NodeKind::Directional { children, .. } => {
+                let bound = best.bound();
+                for c in [*children, *children + 1] {
+                    if let Some(lb) = map.knn_bound(c, q)
+                        && lb <= bound
+                    {
+                        queue.push(Queued { lb, node: c });
+                    }
+                }
+            }
+            NodeKind::Free => debug_assert!(false, "free node reached"),
+        }
+    }
+    best.finish(out);
+    if coherent {
+        prev.clear();
+        prev.extend(out.iter().map(|nb| nb.key));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use slotmap::KeyData;
+
+    fn key(i: u64) -> RayKey {
+        RayKey::from(KeyData::from_ffi((1 << 32) | i))
+    }
+
+    #[test]
+    fn heap_and_nth_element_keep_the_same_k_best() {
+        // Distances with ties: both sets must return the k smallest by (distance, key).
+        let ds: Vec<f32> = (0..200).map(|i| ((i * 37) % 23) as f32 * 0.5).collect();
+        let mut answers = Vec::new();
+        for mode in [CandidateSet::Heap, CandidateSet::NthElement] {
+            let (mut heap, mut buf) = (BinaryHeap::new(), Vec::new());
+            let mut best = Best {
+                mode,
+                k: 7,
+                cap: f32::INFINITY,
+                heap: &mut heap,
+                buf: &mut buf,
+                kth: None,
+            };
+            for (i, &d) in ds.iter().enumerate() {
+                best.offer(Cand::new(d, key(i as u64 + 1)));
+            }
+            let mut out = Vec::new();
+            best.finish(&mut out);
+            answers.push(out);
+        }
+        assert_eq!(answers[0], answers[1]);
+        let mut all: Vec<Cand> = ds
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| Cand::new(d, key(i as u64 + 1)))
+            .collect();
+        all.sort();
+        let expect: Vec<RayKey> = all[..7].iter().map(|c| c.key).collect();
+        let got: Vec<RayKey> = answers[0].iter().map(|n| n.key).collect();
+        assert_eq!(got, expect);
+    }
+}

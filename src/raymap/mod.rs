@@ -1,0 +1,352 @@
+//! The ray map: a lazily built kd-tree over the rays of a [`PathStore`] that answers
+//! ray-proximity queries (range queries over discs, half-balls, balls and boxes; k-nearest
+//! queries under the tangent-plane, segment and supporting-line metrics).
+//!
+//! The tree never sees scene types. It stores [`RayKey`]s and reads the rays from the
+//! `&PathStore` passed to every call, so the store must be the one the map indexes.
+//!
+//! # What is indexed
+//! Ray `o + t·d` (unit `d`, metres) is indexed over its *indexed interval*: `[0, length +
+//! extension]` clipped to the root box (`bounds` of [`RayMap::new`]), see
+//! [`RayMap::indexed_interval`]. Escaping rays (length ∞) are thereby cut where they leave
+//! the scene, and parts of rays outside the root box are not indexed. Every query is
+//! defined on that interval, so the map answers exactly what a brute-force scan over the
+//! indexed intervals answers.
+//!
+//! A ray is referenced by every leaf whose box, grown by a small padding
+//! ([`RayMap::padding`], ≈ 2·10⁻⁵ of the scene size), its indexed segment meets. The padding
+//! makes the references a superset of the exactly overlapping leaves, which keeps box
+//! pruning valid under rounding; rays are never clipped in storage.
+//!
+//! # Lazy construction, directional splits, memory budget
+//! See `build.rs` and `budget.rs`; in short: the root starts as one leaf with every ray; a
+//! leaf is split when a `&mut` query reaches it and it holds more than
+//! [`RayMapSettings::max_leaf_rays`] references; least-recently-used subtrees are
+//! collapsed back into leaves when a split would exceed the budget. Answers never depend
+//! on the tree's shape.
+//!
+//! # Two query modes
+//! `&mut self` methods ([`RayMap::range`], [`RayMap::knn`], [`RayMap::knn_coherent`])
+//! refine the tree and keep the LRU clock; `&self` "frozen" methods
+//! ([`RayMap::range_frozen`], [`RayMap::knn_frozen`], [`RayMap::knn_coherent_frozen`]) treat
+//! unsplit leaves as leaves and never mutate, so parallel callers can share one map (each
+//! with its own [`QueryScratch`] / [`KnnState`]). Both give the same answers.
+
+mod box_query;
+mod budget;
+mod build;
+mod geometry;
+mod knn;
+mod node;
+mod range;
+mod scratch;
+mod update;
+mod validate;
+
+pub use budget::{NODE_BYTES, REF_BYTES};
+pub use knn::{CandidateSet, KnnQuery, KnnState, Metric};
+pub use range::{Domain, RangeQuery};
+pub use scratch::{QueryScratch, QueryStats};
+
+use crate::math::{Aabb, Vec3};
+use crate::paths::{PathStore, RayKey, StoredRay};
+use geometry::{Seg, clip_interval};
+use node::{Arena, Node, dir_bounds};
+
+/// Build and query settings of a [`RayMap`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayMapSettings {
+    /// A leaf with more references than this is split when a query reaches it (default 32).
+    pub max_leaf_rays: usize,
+    /// Leaves at this depth are never split (default 30).
+    pub max_depth: u32,
+    /// Leaves whose box diagonal is at most this fraction of the root diagonal are never
+    /// split (default 1e-3).
+    pub min_extent_fraction: f32,
+    /// Upper bound of [`RayMap::memory_bytes`] in bytes; `None` for no limit. A budget
+    /// below the root leaf (one node plus one reference per ray) means no splits.
+    pub memory_budget_bytes: Option<usize>,
+    /// Metres each ray is indexed beyond its end point (default 0), so queries also count
+    /// plane crossings and near passes past the end (used for concave corners; it can leak
+    /// light through thin walls). Must be finite and ≥ 0.
+    pub extension: f32,
+    /// Allow directional split nodes (default true).
+    pub enable_directional_splits: bool,
+    /// A directional split replaces the best spatial split when that split's expected
+    /// relative query cost `(n_l·V_l + n_r·V_r) / (n·V)` exceeds this value (default 0.85;
+    /// a sign split costs ≈ 5/6 for front-side queries with axis-aligned normals).
+    pub directional_split_cost: f32,
+    /// Leaves holding at most this many references prefer a directional split (default
+    /// 64, twice `max_leaf_rays`), so the last level above the leaves culls by direction.
+    pub directional_below_refs: usize,
+    /// The kNN candidate set (default [`CandidateSet::Heap`]).
+    pub candidate_set: CandidateSet,
+}
+
+impl RayMapSettings {
+    /// The defaults: 32 rays per leaf, depth 30, extent 1e-3, no budget, no extension,
+    /// directional splits on, max-heap candidates.
+    pub const DEFAULT: RayMapSettings = RayMapSettings {
+        max_leaf_rays: 32,
+        max_depth: 30,
+        min_extent_fraction: 1e-3,
+        memory_budget_bytes: None,
+        extension: 0.0,
+        enable_directional_splits: true,
+        directional_split_cost: 0.85,
+        directional_below_refs: 64,
+        candidate_set: CandidateSet::Heap,
+    };
+}
+
+impl Default for RayMapSettings {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// One query result: a ray and its distance under the query's metric, metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Neighbor {
+    /// The ray.
+    pub key: RayKey,
+    /// Metric distance from the query point, metres (0 for box queries).
+    pub distance: f32,
+}
+
+/// Tree-wide counters (cumulative since construction).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MapStats {
+    /// Spatial splits performed.
+    pub spatial_splits: u64,
+    /// Directional splits performed.
+    pub directional_splits: u64,
+    /// Subtrees collapsed back into leaves by the memory budget.
+    pub collapses: u64,
+    /// Splits refused because the budget could not make room.
+    pub budget_refusals: u64,
+}
+
+/// A lazily built kd-tree over the rays of a [`PathStore`]; see the module docs.
+#[derive(Clone, Debug)]
+pub struct RayMap {
+    settings: RayMapSettings,
+    bounds: Aabb,
+    pad: f32,
+    min_diagonal: f32,
+    arena: Arena,
+    ref_total: usize,
+    epoch: u32,
+    exhausted_epoch: Option<u32>,
+    stats: MapStats,
+    split_segs: Vec<Seg>,
+    split_vals: Vec<f32>,
+}
+
+impl RayMap {
+    /// A map over every live ray of `store`: one root leaf with box `bounds` (the scene
+    /// bounds, metres, finite) referencing every ray whose indexed interval is non-empty.
+    #[must_use]
+    pub fn new(store: &PathStore, bounds: Aabb, settings: RayMapSettings) -> Self {
+        debug_assert!(bounds.min.is_finite() && bounds.max.is_finite() && !bounds.is_empty());
+        debug_assert!(settings.extension.is_finite() && settings.extension >= 0.0);
+        let diag = bounds.diagonal();
+        let scale = diag + bounds.min.abs().max(bounds.max.abs()).max_element();
+        let mut map = RayMap {
+            settings,
+            bounds,
+            pad: 2e-5 * scale,
+            min_diagonal: settings.min_extent_fraction * diag,
+            arena: Arena::default(),
+            ref_total: 0,
+            epoch: 0,
+            exhausted_epoch: None,
+            stats: MapStats::default(),
+            split_segs: Vec::new(),
+            split_vals: Vec::new(),
+        };
+        // Reference every indexed ray from the root leaf.
+        let mut refs = Vec::with_capacity(store.ray_count());
+        let mut dirs = Vec::with_capacity(store.ray_count());
+        for (key, ray) in store.rays() {
+            if map.seg(ray).is_some() {
+                refs.push(key);
+                dirs.push(ray.dir);
+            }
+        }
+        map.ref_total = refs.len();
+        let root = Node::leaf(bounds, dir_bounds(dirs), refs, 0, 0);
+        map.arena = Arena::with_root(root);
+        map
+    }
+
+    /// A map like [`RayMap::new`] but refined up front wherever the termination rules
+    /// (and the budget) allow; for tests and comparisons.
+    #[must_use]
+    pub fn build_eager(store: &PathStore, bounds: Aabb, settings: RayMapSettings) -> Self {
+        let mut map = Self::new(store, bounds, settings);
+        map.refine_all(store);
+        map
+    }
+
+    /// The settings the map was built with.
+    #[must_use]
+    pub fn settings(&self) -> &RayMapSettings {
+        &self.settings
+    }
+
+    /// The root box, metres.
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Metres by which node boxes are grown for reference and pruning tests.
+    #[must_use]
+    pub fn padding(&self) -> f32 {
+        self.pad
+    }
+
+    /// Sets the candidate set used by later kNN queries (it does not change answers).
+    pub fn set_candidate_set(&mut self, c: CandidateSet) {
+        self.settings.candidate_set = c;
+    }
+
+    /// The indexed interval `[t0, t1]` of `ray` (metres along its direction): `[0, length
+    /// + extension]` clipped to the root box; `None` when the ray is not indexed. When both
+    /// `origin` and the extended end point lie in the root box it is exactly
+    /// `[0, length + extension]`.
+    #[must_use]
+    pub fn indexed_interval(&self, ray: &StoredRay) -> Option<(f32, f32)> {
+        let end = ray.length + self.settings.extension;
+        if end.is_finite()
+            && self.bounds.contains(ray.origin)
+            && self.bounds.contains(ray.origin + ray.dir * end)
+        {
+            return Some((0.0, end));
+        }
+        clip_interval(ray.origin, ray.dir, 0.0, end, &self.bounds)
+    }
+
+    /// The ray as an indexed segment.
+    #[inline]
+    pub(crate) fn seg(&self, ray: &StoredRay) -> Option<Seg> {
+        debug_assert!(ray.origin.is_finite() && ray.dir.is_finite());
+        debug_assert!((ray.dir.length() - 1.0).abs() < 1e-3, "unit direction");
+        self.indexed_interval(ray).map(|(t0, t1)| Seg {
+            o: ray.origin,
+            d: ray.dir,
+            t0,
+            t1,
+        })
+    }
+
+    /// Number of live nodes (leaves and interior).
+    #[must_use]
+    pub fn node_count(&self) -> usize {
+        self.arena.live
+    }
+
+    /// Number of leaves.
+    #[must_use]
+    pub fn leaf_count(&self) -> usize {
+        // A full binary tree has one more leaf than interior nodes.
+        self.arena.live.div_ceil(2)
+    }
+
+    /// Number of ray references held by all leaves (a ray crossing several leaves counts
+    /// once per leaf; stale keys count until dropped).
+    #[must_use]
+    pub fn reference_count(&self) -> usize {
+        self.ref_total
+    }
+
+    /// Cumulative split / collapse counters.
+    #[must_use]
+    pub fn stats(&self) -> MapStats {
+        self.stats
+    }
+
+    /// The box of `b` grown by the padding.
+    #[inline]
+    pub(crate) fn padded(&self, b: &Aabb) -> Aabb {
+        geometry::padded(b, self.pad)
+    }
+
+    /// Starts a new `&mut` query: advances the LRU clock.
+    pub(crate) fn begin_epoch(&mut self) {
+        if self.epoch == u32::MAX {
+            // Renumber on wrap-around: every node becomes "old" at once.
+            for n in &mut self.arena.nodes {
+                n.last_visit = 0;
+            }
+            self.epoch = 0;
+            self.exhausted_epoch = None;
+        }
+        self.epoch += 1;
+    }
+
+    /// True when a front-side query with unit normal `n` can skip node `i`.
+    #[inline]
+    pub(crate) fn all_back(&self, i: u32, n: Vec3) -> bool {
+        let node = &self.arena.nodes[i as usize];
+        geometry::dir_box_all_back(n, node.dir_min, node.dir_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::paths::RayFlags;
+
+    fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
+        StoredRay {
+            origin: o,
+            dir: d.normalize(),
+            length,
+            power: Rgb::WHITE,
+            path: 0,
+            end_instance: 0,
+            bounce: 0,
+            flags: RayFlags::default(),
+        }
+    }
+
+    #[test]
+    fn indexed_interval_clips_escaping_and_extends_finite_rays() {
+        let store = PathStore::default();
+        let b = Aabb::new(Vec3::ZERO, Vec3::splat(2.0));
+        let map = RayMap::new(&store, b, RayMapSettings::default());
+        let escaping = ray(Vec3::splat(1.0), Vec3::X, f32::INFINITY);
+        assert_eq!(map.indexed_interval(&escaping), Some((0.0, 1.0)));
+        let inside = ray(Vec3::splat(0.5), Vec3::Y, 0.5);
+        assert_eq!(map.indexed_interval(&inside), Some((0.0, 0.5)));
+        let outside = ray(Vec3::splat(3.0), Vec3::X, 1.0);
+        assert_eq!(map.indexed_interval(&outside), None);
+        let ext = RayMap::new(
+            &store,
+            b,
+            RayMapSettings {
+                extension: 0.25,
+                ..RayMapSettings::default()
+            },
+        );
+        assert_eq!(ext.indexed_interval(&inside), Some((0.0, 0.75)));
+        let near_wall = ray(Vec3::new(1.0, 1.0, 1.5), Vec3::Z, 0.4);
+        assert_eq!(ext.indexed_interval(&near_wall), Some((0.0, 0.5)));
+    }
+
+    #[test]
+    fn key_slot_index_is_the_low_half_of_as_ffi() {
+        // The dedupe stamps rely on slotmap 1.1 putting the slot index in the low 32 bits.
+        let mut store = PathStore::default();
+        let r = ray(Vec3::ZERO, Vec3::X, 1.0);
+        store.push_path(0, [r, r, r]);
+        let idx: Vec<u64> = store
+            .rays()
+            .map(|(k, _)| slotmap::Key::data(&k).as_ffi() & 0xffff_ffff)
+            .collect();
+        assert_eq!(idx, vec![1, 2, 3]);
+    }
+}

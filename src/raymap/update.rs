@@ -1,0 +1,150 @@
+//! Incremental updates: inserting and removing rays without rebuilding.
+//!
+//! Both walk the nodes the ray's indexed segment reaches with the same test the splits
+//! use (padded child boxes, the sign of the direction at directional nodes), so they meet
+//! exactly the leaves that reference the ray.
+
+use super::RayMap;
+use super::geometry::Seg;
+use super::node::NodeKind;
+use crate::paths::{PathStore, RayKey, StoredRay};
+
+impl RayMap {
+    /// Indexes the ray `key` of `store`: appends the key to every leaf its indexed segment
+    /// reaches (a leaf that grows is re-split lazily) and grows the direction bounds on the
+    /// way. Returns `false` (and does nothing) when the key is stale or the ray lies
+    /// outside the root box. Inserting a key that is already indexed duplicates its
+    /// references; don't. When a budget is set and the map grows past it, least recently
+    /// used subtrees are collapsed.
+    pub fn insert(&mut self, store: &PathStore, key: RayKey) -> bool {
+        let Some(ray) = store.ray(key) else {
+            return false;
+        };
+        let Some(seg) = self.seg(ray) else {
+            return false;
+        };
+        let mut added = 0;
+        self.walk(&seg, |node_kind| {
+            if let NodeKind::Leaf { refs, settled } = node_kind {
+                debug_assert!(!refs.contains(&key), "key inserted twice");
+                refs.push(key);
+                *settled = false;
+                added += 1;
+            }
+        });
+        self.ref_total += added;
+        if !self.fits(0) {
+            self.make_room(store, 0, None);
+        }
+        true
+    }
+
+    /// Removes every reference to `key`, whose ray value was `ray` (pass the value the
+    /// store returned when removing it, e.g. from [`PathStore::truncate_path`], so this may
+    /// be called after the store dropped the ray). Returns the number of references
+    /// removed. Direction bounds are left as they are (still conservative).
+    pub fn remove(&mut self, ray: &StoredRay, key: RayKey) -> usize {
+        let Some(seg) = self.seg(ray) else {
+            return 0;
+        };
+        let mut removed = 0;
+        self.walk_no_grow(&seg, |node_kind| {
+            if let NodeKind::Leaf { refs, .. } = node_kind
+                && let Some(p) = refs.iter().position(|&k| k == key)
+            {
+                refs.swap_remove(p);
+                removed += 1;
+            }
+        });
+        self.ref_total -= removed;
+        removed
+    }
+
+    /// Visits every node the segment reaches, growing each one's direction bounds, and
+    /// calls `leaf` on the leaves.
+    fn walk(&mut self, seg: &Seg, leaf: impl FnMut(&mut NodeKind)) {
+        self.walk_impl(seg, true, leaf);
+    }
+
+    /// Like [`RayMap::walk`] without touching the direction bounds.
+    fn walk_no_grow(&mut self, seg: &Seg, leaf: impl FnMut(&mut NodeKind)) {
+        self.walk_impl(seg, false, leaf);
+    }
+
+    fn walk_impl(&mut self, seg: &Seg, grow: bool, mut leaf: impl FnMut(&mut NodeKind)) {
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            let node = &mut self.arena.nodes[i as usize];
+            if grow {
+                node.grow_dir(seg.d);
+            }
+            match node.kind {
+                NodeKind::Spatial { children, .. } => {
+                    for c in [children, children + 1] {
+                        let b = self.padded(&self.arena.nodes[c as usize].bounds);
+                        if seg.overlaps(&b) {
+                            stack.push(c);
+                        }
+                    }
+                }
+                NodeKind::Directional {
+                    axis,
+                    threshold,
+                    children,
+                } => {
+                    let right = seg.d[axis as usize] >= threshold;
+                    stack.push(children + u32::from(right));
+                }
+                NodeKind::Leaf { .. } => leaf(&mut node.kind),
+                NodeKind::Free => debug_assert!(false, "free node reached"),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::color::Rgb;
+    use crate::math::{Aabb, Vec3};
+    use crate::paths::{PathStore, RayFlags, StoredRay};
+    use crate::raymap::{RayMap, RayMapSettings};
+
+    fn ray(i: usize) -> StoredRay {
+        let f = i as f32;
+        StoredRay {
+            origin: Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
+            dir: Vec3::new(1.0, (f * 0.3).sin(), (f * 0.7).cos()).normalize(),
+            length: 0.2,
+            power: Rgb::WHITE,
+            path: 0,
+            end_instance: 0,
+            bounce: 0,
+            flags: RayFlags::default(),
+        }
+    }
+
+    #[test]
+    fn insert_then_remove_restores_the_reference_count() {
+        let mut store = PathStore::default();
+        store.push_path(0, (0..200).map(ray).collect::<Vec<_>>());
+        let settings = RayMapSettings {
+            max_leaf_rays: 4,
+            ..RayMapSettings::default()
+        };
+        let mut map = RayMap::build_eager(&store, Aabb::new(Vec3::ZERO, Vec3::ONE), settings);
+        let refs = map.reference_count();
+        let keys = store.append_rays(0, (200..260).map(ray));
+        for &k in &keys {
+            assert!(map.insert(&store, k));
+        }
+        map.validate(&store).unwrap();
+        assert!(map.reference_count() >= refs + keys.len());
+        for (k, r) in store.truncate_path(0, 200) {
+            assert!(map.remove(&r, k) >= 1);
+        }
+        map.validate(&store).unwrap();
+        assert_eq!(map.reference_count(), refs);
+        // A stale key is not inserted.
+        assert!(!map.insert(&store, keys[0]));
+    }
+}

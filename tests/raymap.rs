@@ -1,0 +1,985 @@
+//! The ray map against a brute-force scan: every range domain and kNN metric, lazy vs
+//! eager vs frozen, tiny memory budgets with LRU collapse, coherent warm starts,
+//! insert/remove sequences, stale keys, the front-side option and ray extension.
+//!
+//! The oracle recomputes every predicate in f64 and classifies each ray as surely in,
+//! surely out, or borderline (within a rounding-error estimate of the domain boundary);
+//! only borderline rays may differ between the map and the oracle.
+
+use std::collections::{HashMap, HashSet};
+
+use glam::{DVec3, Vec3};
+use raymap::color::Rgb;
+use raymap::math::Aabb;
+use raymap::paths::{PathStore, RayFlags, RayKey, StoredRay};
+use raymap::raymap::{
+    CandidateSet, Domain, KnnQuery, KnnState, Metric, NODE_BYTES, Neighbor, QueryScratch,
+    REF_BYTES, RangeQuery, RayMap, RayMapSettings,
+};
+use raymap::sampling::{CounterRng, Domain as RngDomain, sample_uniform_sphere};
+
+// ---------------------------------------------------------------------------------------
+// Scene generation
+// ---------------------------------------------------------------------------------------
+
+fn bounds() -> Aabb {
+    Aabb::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(4.0, 3.0, 4.0))
+}
+
+fn rng(stream: u64) -> CounterRng {
+    CounterRng::new(RngDomain::Misc, 0x5eed, stream, 0)
+}
+
+fn stored(origin: Vec3, dir: Vec3, length: f32) -> StoredRay {
+    StoredRay {
+        origin,
+        dir: dir.normalize(),
+        length,
+        power: Rgb::WHITE,
+        path: 0,
+        end_instance: 0,
+        bounce: 0,
+        flags: RayFlags::default(),
+    }
+}
+
+fn point_in(r: &mut CounterRng, b: &Aabb) -> Vec3 {
+    b.min + (b.max - b.min) * Vec3::new(r.next_f32(), r.next_f32(), r.next_f32())
+}
+
+fn unit(r: &mut CounterRng) -> Vec3 {
+    sample_uniform_sphere(r.next_2d())
+}
+
+/// Points the special rays are aimed at; the queries use them too.
+fn hot_points() -> Vec<Vec3> {
+    vec![
+        Vec3::new(1.0, 0.5, 1.0),
+        Vec3::new(2.0, 1.5, 2.0),
+        Vec3::new(3.2, 2.1, 0.7),
+        Vec3::new(0.4, 2.6, 3.5),
+    ]
+}
+
+/// One random ray of a mix of kinds (ordinary, escaping, very short, grazing the axis
+/// planes, through a hot point, ending short of a hot point, entering from outside).
+fn random_ray(r: &mut CounterRng) -> StoredRay {
+    let b = bounds();
+    let hot = hot_points();
+    let kind = (r.next_f32() * 10.0) as u32;
+    let pick = hot[(r.next_f32() * hot.len() as f32) as usize % hot.len()];
+    match kind {
+        // Escaping ray.
+        0 => stored(point_in(r, &b), unit(r), f32::INFINITY),
+        // Very short ray.
+        1 => stored(point_in(r, &b), unit(r), 1e-3 + r.next_f32() * 1e-2),
+        // Grazing an axis plane (almost perpendicular to one axis).
+        2 => {
+            let mut d = unit(r);
+            let a = (r.next_f32() * 3.0) as usize % 3;
+            d[a] = (r.next_f32() - 0.5) * 2e-3;
+            stored(point_in(r, &b), d, 0.5 + 2.0 * r.next_f32())
+        }
+        // Through a hot point.
+        3 => {
+            let d = unit(r);
+            let back = 0.2 + r.next_f32();
+            stored(pick - d * back, d, back + 0.1 + r.next_f32())
+        }
+        // Aimed at a hot point but ending before it (closest point beyond the end).
+        4 => {
+            let d = unit(r);
+            let back = 0.3 + r.next_f32();
+            stored(
+                pick - d * back + unit(r) * 0.05,
+                d,
+                back * r.next_f32() * 0.9,
+            )
+        }
+        // Entering the box from outside.
+        5 => {
+            let o = point_in(r, &b) + unit(r) * 3.0;
+            let d = (point_in(r, &b) - o).normalize();
+            stored(o, d, 2.0 + 4.0 * r.next_f32())
+        }
+        // Ordinary segment.
+        _ => stored(point_in(r, &b), unit(r), 0.05 + 2.5 * r.next_f32()),
+    }
+}
+
+/// A store of `paths` photon paths with 1..=5 random rays each.
+fn random_store(seed: u64, paths: usize) -> PathStore {
+    let mut store = PathStore::default();
+    let mut r = rng(seed);
+    for _ in 0..paths {
+        let n = 1 + (r.next_f32() * 5.0) as usize;
+        let rays: Vec<StoredRay> = (0..n).map(|_| random_ray(&mut r)).collect();
+        store.push_path(0, rays);
+    }
+    store
+}
+
+fn settings(extension: f32) -> RayMapSettings {
+    RayMapSettings {
+        max_leaf_rays: 8,
+        extension,
+        ..RayMapSettings::default()
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The f64 oracle
+// ---------------------------------------------------------------------------------------
+
+/// What the oracle says about one ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Class {
+    In(f64),
+    Out,
+    /// Within rounding error of the boundary: either answer is right.
+    Maybe(f64),
+}
+
+impl Class {
+    fn distance(self) -> Option<f64> {
+        match self {
+            Class::In(d) | Class::Maybe(d) => Some(d),
+            Class::Out => None,
+        }
+    }
+}
+
+/// Margin of the f32 computations, metres.
+const EPS: f64 = 2e-5;
+
+struct Ray64 {
+    o: DVec3,
+    d: DVec3,
+    t0: f64,
+    t1: f64,
+}
+
+fn ray64(map: &RayMap, ray: &StoredRay) -> Option<Ray64> {
+    let (t0, t1) = map.indexed_interval(ray)?;
+    Some(Ray64 {
+        o: ray.origin.as_dvec3(),
+        d: ray.dir.as_dvec3(),
+        t0: f64::from(t0),
+        t1: f64::from(t1),
+    })
+}
+
+impl Ray64 {
+    fn at(&self, t: f64) -> DVec3 {
+        self.o + self.d * t
+    }
+
+    /// Distance from x to the segment over [ta, tb].
+    fn seg_dist(&self, x: DVec3, ta: f64, tb: f64) -> f64 {
+        let t = (x - self.o).dot(self.d).clamp(ta, tb);
+        (self.at(t) - x).length()
+    }
+
+    /// Front-side class of the ray for normal n: Some(true) = front, None = borderline.
+    fn front(&self, n: Vec3) -> Option<bool> {
+        let dn = self.d.dot(n.as_dvec3());
+        if dn.abs() < 1e-6 {
+            None
+        } else {
+            Some(dn < 0.0)
+        }
+    }
+}
+
+/// Combines a "surely in" test and a "surely out" test into a class.
+fn classify(sure_in: bool, maybe_in: bool, d: f64) -> Class {
+    if sure_in {
+        Class::In(d)
+    } else if maybe_in {
+        Class::Maybe(d)
+    } else {
+        Class::Out
+    }
+}
+
+/// Applies the front-side rule to a class.
+fn with_front(c: Class, front: Option<bool>, enabled: bool) -> Class {
+    if !enabled {
+        return c;
+    }
+    match (front, c) {
+        (_, Class::Out) | (Some(false), _) => Class::Out,
+        (Some(true), c) => c,
+        (None, Class::In(d) | Class::Maybe(d)) => Class::Maybe(d),
+    }
+}
+
+/// The plane crossing: (distance, t-margin tolerance) if the ray is not parallel.
+fn plane_crossing(r: &Ray64, x: DVec3, n: DVec3) -> Option<(f64, f64, f64)> {
+    let dn = r.d.dot(n);
+    if dn.abs() < 1e-12 {
+        return None;
+    }
+    let t = (x - r.o).dot(n) / dn;
+    let tol = EPS * (1.0 + t.abs()) / dn.abs() + EPS;
+    Some((t, (r.at(t) - x).length(), tol))
+}
+
+fn disc_class(r: &Ray64, x: Vec3, n: Vec3, rad: f32) -> Class {
+    let (x, n, rad) = (x.as_dvec3(), n.as_dvec3(), f64::from(rad));
+    let Some((t, d, tol)) = plane_crossing(r, x, n) else {
+        return Class::Out;
+    };
+    let sure = t >= r.t0 + tol && t <= r.t1 - tol && d <= rad - tol;
+    let maybe = t >= r.t0 - tol && t <= r.t1 + tol && d <= rad + tol;
+    classify(sure, maybe, d)
+}
+
+fn tangent_class(r: &Ray64, x: Vec3, n: Vec3) -> Class {
+    disc_class(r, x, n, f32::INFINITY)
+}
+
+/// Whether the segment meets the half-ball of radius `rad` shifted by `off` along n.
+fn meets_half_ball(r: &Ray64, x: DVec3, n: DVec3, rad: f64, off: f64) -> bool {
+    let a = (r.o - x).dot(n) - off;
+    let b = r.d.dot(n);
+    let (mut ta, mut tb) = (r.t0, r.t1);
+    if b.abs() < 1e-15 {
+        if a < 0.0 {
+            return false;
+        }
+    } else if b > 0.0 {
+        ta = ta.max(-a / b);
+    } else {
+        tb = tb.min(-a / b);
+    }
+    ta <= tb && r.seg_dist(x, ta, tb) <= rad
+}
+
+fn hemisphere_class(r: &Ray64, x: Vec3, n: Vec3, rad: f32) -> Class {
+    let (x, n, rad) = (x.as_dvec3(), n.as_dvec3(), f64::from(rad));
+    let d = r.seg_dist(x, r.t0, r.t1);
+    let sure = meets_half_ball(r, x, n, rad - EPS, EPS);
+    let maybe = meets_half_ball(r, x, n, rad + EPS, -EPS);
+    classify(sure, maybe, d)
+}
+
+fn sphere_class(r: &Ray64, x: Vec3, rad: f32) -> Class {
+    let d = r.seg_dist(x.as_dvec3(), r.t0, r.t1);
+    let rad = f64::from(rad);
+    classify(d <= rad - EPS, d <= rad + EPS, d)
+}
+
+fn box_class(r: &Ray64, b: &Aabb) -> Class {
+    let clip = |grow: f64| {
+        let (mut t0, mut t1) = (r.t0, r.t1);
+        for a in 0..3 {
+            let (lo, hi) = (f64::from(b.min[a]) - grow, f64::from(b.max[a]) + grow);
+            if r.d[a].abs() < 1e-12 {
+                if r.o[a] < lo || r.o[a] > hi {
+                    return false;
+                }
+                continue;
+            }
+            let (p, q) = ((lo - r.o[a]) / r.d[a], (hi - r.o[a]) / r.d[a]);
+            t0 = t0.max(p.min(q));
+            t1 = t1.min(p.max(q));
+        }
+        t0 <= t1
+    };
+    classify(clip(-EPS), clip(EPS), 0.0)
+}
+
+fn line_class(r: &Ray64, x: Vec3) -> Class {
+    let x = x.as_dvec3();
+    let t = (x - r.o).dot(r.d);
+    let d = (x - r.o - r.d * t).length();
+    let sure = t >= r.t0 + EPS && t <= r.t1 - EPS;
+    let maybe = t >= r.t0 - EPS && t <= r.t1 + EPS;
+    classify(sure, maybe, d)
+}
+
+fn segment_class(r: &Ray64, x: Vec3) -> Class {
+    Class::In(r.seg_dist(x.as_dvec3(), r.t0, r.t1))
+}
+
+fn range_oracle(map: &RayMap, store: &PathStore, q: &RangeQuery) -> HashMap<RayKey, Class> {
+    let mut out = HashMap::new();
+    for (key, ray) in store.rays() {
+        let Some(r) = ray64(map, ray) else { continue };
+        let c = match q.domain {
+            Domain::Disc { x, n, r: rad } => {
+                with_front(disc_class(&r, x, n, rad), r.front(n), q.front_side)
+            }
+            Domain::Hemisphere { x, n, r: rad } => {
+                with_front(hemisphere_class(&r, x, n, rad), r.front(n), q.front_side)
+            }
+            Domain::Sphere { x, r: rad } => sphere_class(&r, x, rad),
+            Domain::Box { aabb } => box_class(&r, &aabb),
+        };
+        if c != Class::Out {
+            out.insert(key, c);
+        }
+    }
+    out
+}
+
+fn knn_oracle(map: &RayMap, store: &PathStore, q: &KnnQuery) -> HashMap<RayKey, Class> {
+    let mut out = HashMap::new();
+    for (key, ray) in store.rays() {
+        let Some(r) = ray64(map, ray) else { continue };
+        let c = match q.metric {
+            Metric::TangentPlane => tangent_class(&r, q.point, q.normal),
+            Metric::Segment => segment_class(&r, q.point),
+            Metric::Line => line_class(&r, q.point),
+        };
+        let c = with_front(c, r.front(q.normal), q.front_side);
+        let cap = f64::from(q.max_distance);
+        let c = match c {
+            Class::In(d) if d > cap + EPS => Class::Out,
+            Class::In(d) if d > cap - EPS => Class::Maybe(d),
+            Class::Maybe(d) if d > cap + EPS => Class::Out,
+            c => c,
+        };
+        if c != Class::Out {
+            out.insert(key, c);
+        }
+    }
+    out
+}
+
+fn tol(d: f64) -> f64 {
+    // 1e-5 relative, plus the absolute f32 rounding margin.
+    1e-5 * d.max(1.0) + EPS
+}
+
+/// Checks a range answer against the oracle.
+fn check_range(got: &[Neighbor], oracle: &HashMap<RayKey, Class>, what: &str) {
+    let keys: HashSet<RayKey> = got.iter().map(|n| n.key).collect();
+    assert_eq!(
+        keys.len(),
+        got.len(),
+        "{what}: duplicate keys in the answer"
+    );
+    for n in got {
+        let c = oracle.get(&n.key).copied().unwrap_or(Class::Out);
+        let Some(d) = c.distance() else {
+            panic!("{what}: {:?} returned but outside the domain", n.key);
+        };
+        assert!(
+            (f64::from(n.distance) - d).abs() <= tol(d),
+            "{what}: distance {} vs oracle {d}",
+            n.distance
+        );
+    }
+    for (k, c) in oracle {
+        if let Class::In(d) = c {
+            assert!(keys.contains(k), "{what}: missed {k:?} at distance {d}");
+        }
+    }
+}
+
+/// Checks a kNN answer against the oracle (same distances; keys may differ only by ties).
+fn check_knn(got: &[Neighbor], oracle: &HashMap<RayKey, Class>, k: usize, what: &str) {
+    assert!(
+        got.windows(2).all(|w| w[0].distance <= w[1].distance),
+        "{what}: not sorted"
+    );
+    let keys: HashSet<RayKey> = got.iter().map(|n| n.key).collect();
+    assert_eq!(keys.len(), got.len(), "{what}: duplicate keys");
+    for n in got {
+        let c = oracle.get(&n.key).copied().unwrap_or(Class::Out);
+        let Some(d) = c.distance() else {
+            panic!("{what}: {:?} returned but not a valid neighbour", n.key);
+        };
+        assert!(
+            (f64::from(n.distance) - d).abs() <= tol(d),
+            "{what}: {} vs {d}",
+            n.distance
+        );
+    }
+    let mut sure: Vec<f64> = oracle
+        .values()
+        .filter_map(|c| if let Class::In(d) = c { Some(*d) } else { None })
+        .collect();
+    let mut any: Vec<f64> = oracle.values().filter_map(|c| c.distance()).collect();
+    sure.sort_by(f64::total_cmp);
+    any.sort_by(f64::total_cmp);
+    assert!(
+        got.len() <= k && got.len() >= k.min(sure.len()),
+        "{what}: {} answers",
+        got.len()
+    );
+    assert!(got.len() <= any.len());
+    for (i, n) in got.iter().enumerate() {
+        let d = f64::from(n.distance);
+        assert!(
+            d >= any[i] - tol(any[i]),
+            "{what}: rank {i} distance {d} below {}",
+            any[i]
+        );
+        if let Some(&s) = sure.get(i) {
+            assert!(d <= s + tol(s), "{what}: rank {i} distance {d} above {s}");
+        }
+    }
+    // Any surely valid ray clearly closer than the k-th answer must be in the answer.
+    if let Some(last) = got.last() {
+        let kth = f64::from(last.distance);
+        for (key, c) in oracle {
+            if let Class::In(d) = c
+                && *d < kth - tol(kth)
+            {
+                assert!(
+                    keys.contains(key),
+                    "{what}: missed {key:?} at {d} < k-th {kth}"
+                );
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Query generation
+// ---------------------------------------------------------------------------------------
+
+fn random_normal(r: &mut CounterRng) -> Vec3 {
+    if r.next_f32() < 0.5 {
+        let axes = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z];
+        axes[(r.next_f32() * 6.0) as usize % 6]
+    } else {
+        unit(r)
+    }
+}
+
+fn query_point(r: &mut CounterRng) -> Vec3 {
+    if r.next_f32() < 0.3 {
+        let hot = hot_points();
+        hot[(r.next_f32() * hot.len() as f32) as usize % hot.len()]
+    } else {
+        point_in(r, &bounds())
+    }
+}
+
+fn random_range_query(r: &mut CounterRng, i: usize) -> RangeQuery {
+    let x = query_point(r);
+    let n = random_normal(r);
+    let rad = 0.05 + 0.6 * r.next_f32();
+    let domain = match i % 4 {
+        0 => Domain::Disc { x, n, r: rad },
+        1 => Domain::Hemisphere { x, n, r: rad },
+        2 => Domain::Sphere { x, r: rad },
+        _ => {
+            let h = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 0.6;
+            Domain::Box {
+                aabb: Aabb::new(x - h, x + h),
+            }
+        }
+    };
+    RangeQuery {
+        domain,
+        front_side: (i / 4) % 2 == 1,
+    }
+}
+
+fn random_knn_query(r: &mut CounterRng, i: usize) -> KnnQuery {
+    let metric = [Metric::TangentPlane, Metric::Segment, Metric::Line][i % 3];
+    let k = [1, 5, 17, 40][(i / 3) % 4];
+    KnnQuery {
+        point: query_point(r),
+        normal: random_normal(r),
+        metric,
+        k,
+        front_side: (i / 12).is_multiple_of(2),
+        max_distance: if i.is_multiple_of(7) {
+            0.4
+        } else {
+            f32::INFINITY
+        },
+    }
+}
+
+/// A range answer as a sorted key list (for exact comparisons between map variants).
+fn key_set(v: &[Neighbor]) -> Vec<(RayKey, u32)> {
+    let mut k: Vec<(RayKey, u32)> = v.iter().map(|n| (n.key, n.distance.to_bits())).collect();
+    k.sort_unstable();
+    k
+}
+
+// ---------------------------------------------------------------------------------------
+// Tests
+// ---------------------------------------------------------------------------------------
+
+#[test]
+fn range_queries_match_brute_force() {
+    for (seed, extension) in [(1, 0.0), (2, 0.3)] {
+        let store = random_store(seed, 900);
+        let mut map = RayMap::new(&store, bounds(), settings(extension));
+        let (mut scratch, mut out) = (QueryScratch::new(), Vec::new());
+        let mut r = rng(100 + seed);
+        for i in 0..160 {
+            let q = random_range_query(&mut r, i);
+            map.range(&store, &q, &mut scratch, &mut out);
+            check_range(
+                &out,
+                &range_oracle(&map, &store, &q),
+                &format!("ext {extension} query {i} {q:?}"),
+            );
+        }
+        map.validate(&store).unwrap();
+        assert!(map.node_count() > 50, "queries refined the tree");
+    }
+}
+
+#[test]
+fn box_key_query_equals_box_domain() {
+    let store = random_store(3, 600);
+    let mut map = RayMap::new(&store, bounds(), settings(0.0));
+    let (mut scratch, mut out, mut keys) = (QueryScratch::new(), Vec::new(), Vec::new());
+    let mut r = rng(7);
+    for _ in 0..30 {
+        let x = point_in(&mut r, &bounds());
+        let aabb = Aabb::new(x - Vec3::splat(0.3), x + Vec3::splat(0.5));
+        map.rays_in_box(&store, aabb, &mut scratch, &mut keys);
+        let q = RangeQuery::new(Domain::Box { aabb });
+        map.range_frozen(&store, &q, &mut scratch, &mut out);
+        let mut a: Vec<RayKey> = out.iter().map(|n| n.key).collect();
+        a.sort_unstable();
+        keys.sort_unstable();
+        assert_eq!(a, keys);
+        check_range(&out, &range_oracle(&map, &store, &q), "box");
+    }
+}
+
+#[test]
+fn knn_matches_brute_force_for_every_metric() {
+    for (seed, extension) in [(4, 0.0), (5, 0.3)] {
+        let store = random_store(seed, 900);
+        for set in [CandidateSet::Heap, CandidateSet::NthElement] {
+            let s = RayMapSettings {
+                candidate_set: set,
+                ..settings(extension)
+            };
+            let mut map = RayMap::new(&store, bounds(), s);
+            let (mut state, mut out) = (KnnState::new(), Vec::new());
+            let mut r = rng(200 + seed);
+            for i in 0..144 {
+                let q = random_knn_query(&mut r, i);
+                map.knn(&store, &q, &mut state, &mut out);
+                let what = format!("ext {extension} {set:?} query {i} {q:?}");
+                check_knn(&out, &knn_oracle(&map, &store, &q), q.k, &what);
+            }
+            map.validate(&store).unwrap();
+        }
+    }
+}
+
+#[test]
+fn heap_and_nth_element_give_identical_answers() {
+    let store = random_store(6, 700);
+    let mut a = RayMap::new(&store, bounds(), settings(0.0));
+    let mut b = RayMap::new(
+        &store,
+        bounds(),
+        RayMapSettings {
+            candidate_set: CandidateSet::NthElement,
+            ..settings(0.0)
+        },
+    );
+    let (mut sa, mut sb, mut oa, mut ob) =
+        (KnnState::new(), KnnState::new(), Vec::new(), Vec::new());
+    let mut r = rng(8);
+    for i in 0..96 {
+        let q = random_knn_query(&mut r, i);
+        a.knn(&store, &q, &mut sa, &mut oa);
+        b.knn(&store, &q, &mut sb, &mut ob);
+        assert_eq!(oa, ob, "query {i}");
+    }
+}
+
+#[test]
+fn lazy_eager_and_frozen_agree_exactly() {
+    let store = random_store(9, 800);
+    let s = settings(0.1);
+    let mut lazy = RayMap::new(&store, bounds(), s);
+    let eager = RayMap::build_eager(&store, bounds(), s);
+    let untouched = RayMap::new(&store, bounds(), s);
+    eager.validate(&store).unwrap();
+    assert!(eager.node_count() > 100);
+    let (mut st, mut sc) = (KnnState::new(), QueryScratch::new());
+    let (mut o1, mut o2, mut o3, mut o4) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut r = rng(10);
+    for i in 0..120 {
+        let q = random_knn_query(&mut r, i);
+        lazy.knn(&store, &q, &mut st, &mut o1);
+        eager.knn_frozen(&store, &q, &mut st, &mut o2);
+        lazy.knn_frozen(&store, &q, &mut st, &mut o3);
+        untouched.knn_frozen(&store, &q, &mut st, &mut o4);
+        assert_eq!(o1, o2, "lazy vs eager, query {i}");
+        assert_eq!(o1, o3, "lazy vs frozen, query {i}");
+        assert_eq!(o1, o4, "lazy vs root-only, query {i}");
+        let rq = random_range_query(&mut r, i);
+        lazy.range(&store, &rq, &mut sc, &mut o1);
+        eager.range_frozen(&store, &rq, &mut sc, &mut o2);
+        lazy.range_frozen(&store, &rq, &mut sc, &mut o3);
+        assert_eq!(key_set(&o1), key_set(&o2), "range lazy vs eager, query {i}");
+        assert_eq!(
+            key_set(&o1),
+            key_set(&o3),
+            "range lazy vs frozen, query {i}"
+        );
+    }
+    lazy.validate(&store).unwrap();
+    // Queries confined to one corner refine only that region.
+    let mut corner = RayMap::new(&store, bounds(), s);
+    for i in 0..10 {
+        let x = Vec3::new(0.3, 0.2 + 0.05 * i as f32, 0.3);
+        let q = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
+        corner.knn(&store, &q, &mut st, &mut o1);
+    }
+    corner.validate(&store).unwrap();
+    assert!(
+        corner.node_count() * 4 < eager.node_count(),
+        "lazy {} vs eager {} nodes",
+        corner.node_count(),
+        eager.node_count()
+    );
+}
+
+#[test]
+fn tiny_budget_gives_identical_answers_and_stays_within_it() {
+    let store = random_store(11, 800);
+    let root_bytes = NODE_BYTES + store.ray_count() * REF_BYTES;
+    let budget = root_bytes + 60 * NODE_BYTES;
+    let limited = RayMapSettings {
+        memory_budget_bytes: Some(budget),
+        ..settings(0.0)
+    };
+    let mut small = RayMap::new(&store, bounds(), limited);
+    let mut free = RayMap::new(&store, bounds(), settings(0.0));
+    let (mut s1, mut s2, mut o1, mut o2) =
+        (KnnState::new(), KnnState::new(), Vec::new(), Vec::new());
+    let (mut sc, mut r1, mut r2) = (QueryScratch::new(), Vec::new(), Vec::new());
+    // Queries cycle between far-apart corners so old regions must be collapsed.
+    let corners = [
+        Vec3::new(0.3, 0.3, 0.3),
+        Vec3::new(3.7, 2.7, 3.7),
+        Vec3::new(0.3, 2.7, 3.7),
+        Vec3::new(3.7, 0.3, 0.3),
+        Vec3::new(2.0, 1.5, 2.0),
+    ];
+    let mut r = rng(12);
+    for i in 0..300 {
+        let c = corners[(i / 3) % corners.len()];
+        let mut q = random_knn_query(&mut r, i);
+        q.point = c + unit(&mut r) * 0.2;
+        small.knn(&store, &q, &mut s1, &mut o1);
+        free.knn(&store, &q, &mut s2, &mut o2);
+        assert_eq!(o1, o2, "query {i}");
+        assert!(
+            small.memory_bytes() <= budget,
+            "query {i}: {} > {budget}",
+            small.memory_bytes()
+        );
+        if i % 4 == 0 {
+            let mut rq = random_range_query(&mut r, i);
+            if let Domain::Sphere { x, .. }
+            | Domain::Disc { x, .. }
+            | Domain::Hemisphere { x, .. } = &mut rq.domain
+            {
+                *x = c;
+            }
+            small.range(&store, &rq, &mut sc, &mut r1);
+            free.range(&store, &rq, &mut sc, &mut r2);
+            assert_eq!(key_set(&r1), key_set(&r2), "range query {i}");
+            assert!(small.memory_bytes() <= budget);
+        }
+        small.validate(&store).unwrap();
+    }
+    let stats = small.stats();
+    assert!(stats.collapses > 10, "LRU collapses happened: {stats:?}");
+    assert!(free.node_count() > small.node_count());
+}
+
+#[test]
+fn budget_below_the_root_means_no_splits() {
+    let store = random_store(13, 300);
+    let s = RayMapSettings {
+        memory_budget_bytes: Some(100),
+        ..settings(0.0)
+    };
+    let mut map = RayMap::new(&store, bounds(), s);
+    let (mut st, mut out) = (KnnState::new(), Vec::new());
+    let mut r = rng(14);
+    for i in 0..24 {
+        let q = random_knn_query(&mut r, i);
+        map.knn(&store, &q, &mut st, &mut out);
+        check_knn(&out, &knn_oracle(&map, &store, &q), q.k, "root only");
+    }
+    assert_eq!(map.node_count(), 1);
+    assert_eq!(map.leaf_count(), 1);
+    map.validate(&store).unwrap();
+}
+
+#[test]
+fn coherent_knn_equals_cold_along_a_path() {
+    let store = random_store(15, 900);
+    for set in [CandidateSet::Heap, CandidateSet::NthElement] {
+        let s = RayMapSettings {
+            candidate_set: set,
+            ..settings(0.0)
+        };
+        let mut map = RayMap::new(&store, bounds(), s);
+        for (metric, normal) in [
+            (Metric::TangentPlane, Vec3::Y),
+            (Metric::Segment, Vec3::Y),
+            (Metric::Line, Vec3::X),
+        ] {
+            let (mut warm, mut cold, mut frozen) =
+                (KnnState::new(), KnnState::new(), KnnState::new());
+            let (mut ow, mut oc, mut of) = (Vec::new(), Vec::new(), Vec::new());
+            let mut warm_tests = 0;
+            let mut cold_tests = 0;
+            for step in 0..120 {
+                // A serpentine path of nearby points on the plane y = 1.
+                let (row, col) = (step / 12, step % 12);
+                let col = if row % 2 == 0 { col } else { 11 - col };
+                let x = Vec3::new(0.5 + 0.05 * col as f32, 1.0, 0.5 + 0.05 * row as f32);
+                let q = KnnQuery::surface(x, normal, metric, 20);
+                map.knn_coherent(&store, &q, &mut warm, &mut ow);
+                warm_tests += warm.stats().rays_tested;
+                map.knn(&store, &q, &mut cold, &mut oc);
+                cold_tests += cold.stats().rays_tested;
+                map.knn_coherent_frozen(&store, &q, &mut frozen, &mut of);
+                assert_eq!(ow, oc, "{set:?} {metric:?} step {step}");
+                assert_eq!(of, oc, "{set:?} {metric:?} frozen step {step}");
+            }
+            eprintln!("{set:?} {metric:?}: rays tested warm {warm_tests}, cold {cold_tests}");
+        }
+    }
+}
+
+#[test]
+fn insert_and_remove_match_brute_force_over_the_current_store() {
+    for budget in [None, Some(40_000)] {
+        let mut store = random_store(16, 300);
+        let s = RayMapSettings {
+            memory_budget_bytes: budget,
+            ..settings(0.2)
+        };
+        let mut map = RayMap::new(&store, bounds(), s);
+        let (mut st, mut sc, mut out) = (KnnState::new(), QueryScratch::new(), Vec::new());
+        let mut r = rng(17);
+        for step in 0..120 {
+            match step % 3 {
+                // Cut a random path and regrow it.
+                0 | 1 => {
+                    let p = (r.next_f32() * store.path_count() as f32) as u32
+                        % store.path_count() as u32;
+                    let from = (r.next_f32() * 3.0) as usize;
+                    for (key, ray) in store.truncate_path(p, from) {
+                        map.remove(&ray, key);
+                        map.validate(&store).unwrap();
+                    }
+                    let fresh: Vec<StoredRay> = (0..(r.next_f32() * 4.0) as usize)
+                        .map(|_| random_ray(&mut r))
+                        .collect();
+                    for key in store.append_rays(p, fresh) {
+                        map.insert(&store, key);
+                    }
+                    map.validate(&store).unwrap();
+                }
+                // Add a whole new path.
+                _ => {
+                    let fresh: Vec<StoredRay> = (0..3).map(|_| random_ray(&mut r)).collect();
+                    let p = store.push_path(0, fresh);
+                    for key in store.path(p).rays.clone() {
+                        map.insert(&store, key);
+                    }
+                    map.validate(&store).unwrap();
+                }
+            }
+            // Query after every mutation step.
+            let q = random_knn_query(&mut r, step);
+            map.knn(&store, &q, &mut st, &mut out);
+            check_knn(
+                &out,
+                &knn_oracle(&map, &store, &q),
+                q.k,
+                &format!("step {step}"),
+            );
+            let rq = random_range_query(&mut r, step);
+            map.range(&store, &rq, &mut sc, &mut out);
+            check_range(
+                &out,
+                &range_oracle(&map, &store, &rq),
+                &format!("range step {step}"),
+            );
+            map.validate(&store).unwrap();
+            if let Some(b) = budget {
+                let floor = NODE_BYTES + map.reference_count().min(store.ray_count()) * REF_BYTES;
+                assert!(map.memory_bytes() <= b.max(floor));
+            }
+        }
+    }
+}
+
+#[test]
+fn stale_keys_are_skipped() {
+    let mut store = random_store(18, 400);
+    let mut map = RayMap::new(&store, bounds(), settings(0.0));
+    let (mut st, mut out) = (KnnState::new(), Vec::new());
+    let mut r = rng(19);
+    // Warm the tree, then remove rays from the store only.
+    for i in 0..20 {
+        map.knn(&store, &random_knn_query(&mut r, i), &mut st, &mut out);
+    }
+    for p in 0..200 {
+        store.truncate_path(p, 0);
+    }
+    // New rays reuse the freed slots: their keys must not be confused with the stale ones.
+    let fresh: Vec<StoredRay> = (0..150).map(|_| random_ray(&mut r)).collect();
+    let p = store.push_path(0, fresh);
+    for key in store.path(p).rays.clone() {
+        map.insert(&store, key);
+    }
+    map.validate(&store).unwrap();
+    for i in 0..60 {
+        let q = random_knn_query(&mut r, i);
+        map.knn(&store, &q, &mut st, &mut out);
+        check_knn(
+            &out,
+            &knn_oracle(&map, &store, &q),
+            q.k,
+            &format!("stale {i}"),
+        );
+    }
+    map.validate(&store).unwrap();
+}
+
+#[test]
+fn front_side_counts_only_arriving_rays_and_directional_nodes_appear() {
+    let store = random_store(20, 1500);
+    let mut with = RayMap::new(&store, bounds(), settings(0.0));
+    let mut without = RayMap::new(
+        &store,
+        bounds(),
+        RayMapSettings {
+            enable_directional_splits: false,
+            ..settings(0.0)
+        },
+    );
+    let (mut st, mut out, mut out2) = (KnnState::new(), Vec::new(), Vec::new());
+    let (mut tested_with, mut tested_without) = (0u64, 0u64);
+    let mut r = rng(21);
+    for _ in 0..80 {
+        let x = point_in(&mut r, &bounds());
+        let n = [Vec3::Y, -Vec3::Y, Vec3::X, -Vec3::Z][(r.next_f32() * 4.0) as usize % 4];
+        let q = KnnQuery::surface(x, n, Metric::TangentPlane, 30);
+        with.knn(&store, &q, &mut st, &mut out);
+        tested_with += u64::from(st.stats().rays_tested);
+        without.knn(&store, &q, &mut st, &mut out2);
+        tested_without += u64::from(st.stats().rays_tested);
+        assert_eq!(out, out2);
+        for nb in &out {
+            let ray = store.ray(nb.key).unwrap();
+            assert!(ray.dir.dot(n) < 0.0, "front side only");
+        }
+    }
+    assert!(with.stats().directional_splits > 0, "{:?}", with.stats());
+    assert_eq!(without.stats().directional_splits, 0);
+    with.validate(&store).unwrap();
+    eprintln!(
+        "front-side kNN rays tested: {tested_with} with directional splits, {tested_without} without"
+    );
+    assert!(
+        tested_with < tested_without,
+        "directional splits cull back-facing rays"
+    );
+}
+
+#[test]
+fn extension_counts_crossings_past_the_end() {
+    let mut store = PathStore::default();
+    // A ray falling towards the floor y = 0 that ends 0.1 m above it (on a ledge, say).
+    let ray = stored(Vec3::new(1.0, 1.0, 1.0), -Vec3::Y, 0.9);
+    store.push_path(0, [ray]);
+    let x = Vec3::new(1.05, 0.0, 1.0);
+    let q = RangeQuery::front(Domain::Disc {
+        x,
+        n: Vec3::Y,
+        r: 0.1,
+    });
+    let (mut sc, mut out) = (QueryScratch::new(), Vec::new());
+    for (extension, expect) in [(0.0, 0), (0.05, 0), (0.1, 1), (0.3, 1)] {
+        let mut map = RayMap::new(&store, bounds(), settings(extension));
+        map.range(&store, &q, &mut sc, &mut out);
+        assert_eq!(out.len(), expect, "extension {extension}");
+        if let Some(nb) = out.first() {
+            assert!((nb.distance - 0.05).abs() < 1e-5);
+        }
+        let kq = KnnQuery::surface(x, Vec3::Y, Metric::TangentPlane, 3);
+        let mut st = KnnState::new();
+        map.knn(&store, &kq, &mut st, &mut out);
+        assert_eq!(out.len(), expect, "kNN, extension {extension}");
+    }
+}
+
+#[test]
+fn escaping_rays_are_clipped_to_the_bounds() {
+    let mut store = PathStore::default();
+    let ray = stored(Vec3::new(1.0, 1.0, 1.0), Vec3::X, f32::INFINITY);
+    store.push_path(0, [ray]);
+    let mut map = RayMap::new(&store, bounds(), settings(0.0));
+    assert_eq!(map.indexed_interval(&ray), Some((0.0, 3.0)));
+    let (mut sc, mut out) = (QueryScratch::new(), Vec::new());
+    let inside = RangeQuery::new(Domain::Sphere {
+        x: Vec3::new(3.9, 1.1, 1.0),
+        r: 0.2,
+    });
+    map.range(&store, &inside, &mut sc, &mut out);
+    assert_eq!(out.len(), 1);
+    assert!((out[0].distance - 0.1).abs() < 1e-5);
+    // Beyond the root box the ray is not indexed.
+    let beyond = RangeQuery::new(Domain::Sphere {
+        x: Vec3::new(5.0, 1.0, 1.0),
+        r: 0.5,
+    });
+    map.range(&store, &beyond, &mut sc, &mut out);
+    assert!(out.is_empty());
+}
+
+#[test]
+fn memory_accounting_and_counts() {
+    let store = random_store(22, 500);
+    let map = RayMap::build_eager(&store, bounds(), settings(0.0));
+    assert_eq!(
+        map.memory_bytes(),
+        map.node_count() * NODE_BYTES + map.reference_count() * REF_BYTES
+    );
+    assert_eq!(map.leaf_count() * 2 - 1, map.node_count());
+    assert!(
+        map.reference_count() >= store.ray_count() - 50,
+        "rays outside the box are not indexed"
+    );
+    map.validate(&store).unwrap();
+}
+
+#[test]
+fn identical_rays_settle_instead_of_splitting_forever() {
+    let mut store = PathStore::default();
+    let ray = stored(Vec3::new(1.0, 1.0, 1.0), Vec3::new(1.0, 0.2, 0.1), 0.5);
+    store.push_path(0, vec![ray; 100]);
+    let mut map = RayMap::new(&store, bounds(), settings(0.0));
+    let (mut st, mut out) = (KnnState::new(), Vec::new());
+    for _ in 0..3 {
+        map.knn(
+            &store,
+            &KnnQuery::free(Vec3::new(1.2, 1.0, 1.0), Metric::Segment, 10),
+            &mut st,
+            &mut out,
+        );
+        assert_eq!(out.len(), 10);
+    }
+    map.validate(&store).unwrap();
+    assert!(map.node_count() < 200, "{} nodes", map.node_count());
+}
