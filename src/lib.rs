@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod baseline;
 pub mod color;
 pub mod error;
 pub mod estimate;

@@ -318,3 +318,46 @@ fn compare_reports_metrics_and_rejects_size_mismatch() {
     let o = raymap(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
     assert_user_error(&o, "16");
 }
+
+#[test]
+fn bench_queries_prints_every_structure_and_verifies() {
+    let o = raymap(&[
+        "bench",
+        "queries",
+        &bundled("cornell-box.gltf"),
+        "--photons",
+        "4000",
+        "--width",
+        "16",
+        "--k",
+        "16",
+        "--verify",
+        "--json",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for s in ["raymap", "photonmap", "raycache"] {
+        for key in ["queries_per_s", "mean_radius", "build_ms"] {
+            assert!(v["structures"][s][key].is_number(), "{s}.{key} in {v}");
+        }
+    }
+    assert_eq!(v["photons"], 4000);
+    assert_eq!(v["k"], 16);
+    assert!(v["rays"].as_u64().unwrap() > 4000);
+    assert_eq!(v["verify"]["mismatches"], 0);
+    assert!(v["verify"]["checked"].as_u64().unwrap() > 0);
+    // Same query sequence, same rays: the ray cache finds exactly the ray map's neighbours.
+    assert_eq!(
+        v["structures"]["raymap"]["mean_radius"],
+        v["structures"]["raycache"]["mean_radius"]
+    );
+    let o = raymap(&[
+        "bench",
+        "queries",
+        &bundled("cornell-box.gltf"),
+        "--radius",
+        "0.1",
+    ]);
+    assert_user_error(&o, "--radius");
+}

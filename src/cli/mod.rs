@@ -1,5 +1,6 @@
 //! Argument parsing and the subcommands of the `raymap` binary.
 
+mod bench;
 mod compare;
 mod info;
 mod options;
@@ -22,6 +23,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Render a scene to an EXR (linear) or PNG (tone-mapped sRGB) image.
     Render(render::RenderArgs),
+    /// Benchmarks that print JSON.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
     /// Compare a candidate EXR with a reference EXR (RMSE, relative MSE, luminance ratio,
     /// overall and inside an edge band).
     Compare(compare::CompareArgs),
@@ -33,5 +37,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => info::run(a),
         Command::Render(a) => render::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Bench(c) => bench::run(c),
     }
 }

@@ -7,6 +7,39 @@ pub enum Integrator {
     Path,
 }
 
+/// The kNN ranking metric of ray-map queries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MetricArg {
+    /// Distance from the query point to the ray's crossing of the tangent plane (disc).
+    TangentPlane,
+    /// Distance from the query point to the ray segment (half-ball / ball).
+    Segment,
+    /// Distance from the query point to the ray's supporting line (cylinder).
+    Line,
+}
+
+impl MetricArg {
+    /// The library's metric.
+    pub fn metric(self) -> raymap::raymap::Metric {
+        match self {
+            MetricArg::TangentPlane => raymap::raymap::Metric::TangentPlane,
+            MetricArg::Segment => raymap::raymap::Metric::Segment,
+            MetricArg::Line => raymap::raymap::Metric::Line,
+        }
+    }
+}
+
+/// The intersection domain of fixed-radius (`--radius`) ray-map queries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DomainArg {
+    /// Disc in the tangent plane.
+    Disc,
+    /// Half-ball on the front side of the surface.
+    Hemisphere,
+    /// Ball around the point.
+    Sphere,
+}
+
 /// Render and photon options shared by every subcommand that renders or traces.
 #[derive(Clone, Debug, Args)]
 pub struct SharedOptions {
@@ -37,12 +70,47 @@ pub struct SharedOptions {
     /// Maximum path length in segments, camera ray included (12 matches the reference).
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub max_depth: u32,
+    /// Photon paths traced from the lights.
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..))]
+    pub photons: u32,
+    /// Neighbours per density-estimation query.
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub k: u32,
+    /// Fixed query radius in metres instead of k nearest neighbours.
+    #[arg(long)]
+    pub radius: Option<f32>,
+    /// kNN ranking metric.
+    #[arg(long, value_enum, default_value_t = MetricArg::TangentPlane)]
+    pub metric: MetricArg,
+    /// Domain of fixed-radius queries.
+    #[arg(long, value_enum, default_value_t = DomainArg::Disc)]
+    pub domain: DomainArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
 
 impl SharedOptions {
+    /// Checks the values clap cannot check alone.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if let Some(r) = self.radius
+            && !(r.is_finite() && r > 0.0)
+        {
+            anyhow::bail!("--radius must be a positive number of metres, got {r}");
+        }
+        Ok(())
+    }
+
+    /// The photon-tracing settings these options ask for.
+    pub fn photon_settings(&self) -> raymap::photon::PhotonSettings {
+        raymap::photon::PhotonSettings {
+            photons: self.photons,
+            seed: self.seed,
+            max_depth: self.max_depth,
+            ..Default::default()
+        }
+    }
+
     /// Runs `f` on a rayon pool of the requested size.
     pub fn with_pool<T: Send>(&self, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {
         let mut b = rayon::ThreadPoolBuilder::new();

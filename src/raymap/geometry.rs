@@ -6,6 +6,8 @@
 //! are defined on that interval, so the tree and a brute-force scan agree exactly.
 
 use crate::math::{Aabb, Vec3};
+use crate::paths::StoredRay;
+use crate::raymap::Metric;
 
 /// Direction components smaller than this are treated as parallel to the slab (the ray
 /// moves less than 1e-30 m per metre along that axis).
@@ -56,11 +58,40 @@ pub(crate) struct Seg {
     pub d: Vec3,
     /// Start of the indexed interval, metres along `d`.
     pub t0: f32,
-    /// End of the indexed interval, metres along `d` (finite).
+    /// End of the indexed interval, metres along `d` (finite inside the map; `∞` for an
+    /// escaping ray given no clip box).
     pub t1: f32,
 }
 
 impl Seg {
+    /// The ray's indexed segment: `[0, length + extension]`, clipped to `clip` when given
+    /// (exactly the ray map's `indexed_interval` when `clip` is its root box); `None` when
+    /// the interval is empty.
+    #[inline(always)]
+    #[must_use]
+    pub fn of(ray: &StoredRay, extension: f32, clip: Option<&Aabb>) -> Option<Seg> {
+        let end = ray.length + extension;
+        let (t0, t1) = match clip {
+            None => (0.0, end),
+            Some(b) => {
+                if end.is_finite()
+                    && b.contains(ray.origin)
+                    && b.contains(ray.origin + ray.dir * end)
+                {
+                    (0.0, end)
+                } else {
+                    clip_interval(ray.origin, ray.dir, 0.0, end, b)?
+                }
+            }
+        };
+        Some(Seg {
+            o: ray.origin,
+            d: ray.dir,
+            t0,
+            t1,
+        })
+    }
+
     /// The point at parameter `t`.
     #[inline]
     #[must_use]
@@ -138,6 +169,26 @@ impl Seg {
         let t = dot3(x - self.o, self.d).clamp(ta, tb);
         (self.at(t) - x).length() <= r
     }
+
+    /// The distance of this ray from `x` under `metric` (normal `n` for the tangent plane),
+    /// if the ray counts.
+    #[inline]
+    #[must_use]
+    pub fn metric_distance(&self, metric: Metric, x: Vec3, n: Vec3) -> Option<f32> {
+        match metric {
+            Metric::TangentPlane => self.plane_distance(x, n),
+            Metric::Segment => Some(self.segment_distance(x)),
+            Metric::Line => self.line_distance(x),
+        }
+    }
+}
+
+/// True when the front-side rule rejects a ray with unit direction `d` at a surface with
+/// unit normal `n` (the ray does not arrive from the front, `d·n ≥ 0`).
+#[inline]
+#[must_use]
+pub(crate) fn back_facing(d: Vec3, n: Vec3) -> bool {
+    dot3(d, n) >= 0.0
 }
 
 /// `b` grown by `pad` on every side.
@@ -203,6 +254,8 @@ pub(crate) fn dir_box_all_back(n: Vec3, dmin: Vec3, dmax: Vec3) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::color::Rgb;
+    use crate::paths::RayFlags;
 
     fn seg(o: Vec3, d: Vec3, t1: f32) -> Seg {
         Seg {
@@ -282,5 +335,46 @@ mod tests {
         assert!(!dir_box_all_back(-Vec3::Y, dmin, dmax));
         let tilted = Vec3::new(0.1, 1.0, 0.0).normalize();
         assert!(!dir_box_all_back(tilted, dmin, dmax));
+    }
+
+    fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
+        StoredRay {
+            origin: o,
+            dir: d.normalize(),
+            length,
+            power: Rgb::WHITE,
+            path: 0,
+            end_instance: 0,
+            bounce: 0,
+            flags: RayFlags::default(),
+        }
+    }
+
+    #[test]
+    fn interval_extends_and_clips_like_the_ray_map() {
+        let b = Aabb::new(Vec3::ZERO, Vec3::splat(2.0));
+        let escaping = ray(Vec3::splat(1.0), Vec3::X, f32::INFINITY);
+        let s = Seg::of(&escaping, 0.0, Some(&b)).map(|s| (s.t0, s.t1));
+        assert_eq!(s, Some((0.0, 1.0)));
+        let s = Seg::of(&escaping, 0.0, None).map(|s| (s.t0, s.t1));
+        assert_eq!(s, Some((0.0, f32::INFINITY)));
+        let inside = ray(Vec3::splat(0.5), Vec3::Y, 0.5);
+        let s = Seg::of(&inside, 0.25, Some(&b)).map(|s| (s.t0, s.t1));
+        assert_eq!(s, Some((0.0, 0.75)));
+        let outside = ray(Vec3::splat(3.0), Vec3::X, 1.0);
+        assert_eq!(Seg::of(&outside, 0.0, Some(&b)), None);
+    }
+
+    #[test]
+    fn seg_of_metrics_and_front_side_rule() {
+        let s = Seg::of(&ray(Vec3::ZERO, Vec3::X, 2.0), 0.0, None).unwrap();
+        let x = Vec3::new(1.0, 1.0, 0.0);
+        assert!((s.segment_distance(x) - 1.0).abs() < 1e-6);
+        assert_eq!(s.line_distance(x), Some(1.0));
+        assert_eq!(s.line_distance(Vec3::new(3.0, 1.0, 0.0)), None);
+        let p = Vec3::new(1.5, 0.3, 0.4);
+        assert!((s.plane_distance(p, -Vec3::X).unwrap() - 0.5).abs() < 1e-6);
+        assert_eq!(s.plane_distance(p, Vec3::Y), None, "parallel ray");
+        assert!(back_facing(Vec3::X, Vec3::X) && !back_facing(Vec3::X, -Vec3::X));
     }
 }

@@ -33,9 +33,10 @@
 //! with its own [`QueryScratch`] / [`KnnState`]). Both give the same answers.
 
 mod box_query;
+mod brute_force;
 mod budget;
 mod build;
-mod geometry;
+pub(crate) mod geometry;
 mod knn;
 mod node;
 mod range;
