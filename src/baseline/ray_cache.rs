@@ -31,13 +31,10 @@
 //! The cache assumes a fixed store: call [`RayCache::clear`] after adding rays (removed
 //! rays are skipped, their keys being stale).
 
-use std::cmp::Ordering;
-
-use slotmap::Key;
-
 use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, RayKey};
 use crate::raymap::geometry::{Seg, back_facing};
+use crate::raymap::knn::Cand;
 use crate::raymap::{KnnQuery, Neighbor};
 
 /// Settings of a [`RayCache`].
@@ -120,31 +117,6 @@ struct Sphere {
     complete: bool,
     /// LRU stamp.
     last_used: u64,
-}
-
-/// A kNN candidate, ordered by distance then key bits.
-#[derive(Clone, Copy, Debug)]
-struct Cand {
-    d: f32,
-    id: u64,
-    key: RayKey,
-}
-
-impl PartialEq for Cand {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
-    }
-}
-impl Eq for Cand {}
-impl PartialOrd for Cand {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Cand {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.d.total_cmp(&o.d).then(self.id.cmp(&o.id))
-    }
 }
 
 /// The Lastra et al. ray cache; see the module docs.
@@ -414,11 +386,7 @@ impl RayCache {
                     .and_then(|s| s.metric_distance(q.metric, x, q.normal))
                     && d <= q.max_distance
                 {
-                    self.cands.push(Cand {
-                        d,
-                        id: key.data().as_ffi(),
-                        key,
-                    });
+                    self.cands.push(Cand::new(d, key));
                 }
             }
             if self.cands.len() > q.k {

@@ -56,6 +56,22 @@ impl StoredRay {
     /// Instance id meaning "escaped".
     pub const ESCAPED: u32 = u32::MAX;
 
+    /// A ray from `origin` along unit `dir` for `length` metres carrying `power` watts,
+    /// not yet part of a path (path 0, bounce 0, no flags, ended on instance 0).
+    #[must_use]
+    pub fn new(origin: Vec3, dir: Vec3, length: f32, power: Rgb) -> Self {
+        StoredRay {
+            origin,
+            dir,
+            length,
+            power,
+            path: 0,
+            end_instance: 0,
+            bounce: 0,
+            flags: RayFlags::default(),
+        }
+    }
+
     /// The end point, if the ray ended on a surface.
     #[must_use]
     pub fn end(&self) -> Option<Vec3> {

@@ -360,20 +360,11 @@ mod tests {
     use super::*;
     use crate::color::Rgb;
     use crate::math::Aabb;
-    use crate::paths::{RayFlags, StoredRay};
+    use crate::paths::StoredRay;
     use crate::raymap::RayMapSettings;
 
     fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
-        StoredRay {
-            origin: o,
-            dir: d.normalize(),
-            length,
-            power: Rgb::WHITE,
-            path: 0,
-            end_instance: 0,
-            bounce: 0,
-            flags: RayFlags::default(),
-        }
+        StoredRay::new(o, d.normalize(), length, Rgb::WHITE)
     }
 
     fn settings() -> RayMapSettings {

@@ -255,7 +255,6 @@ pub(crate) fn dir_box_all_back(n: Vec3, dmin: Vec3, dmax: Vec3) -> bool {
 mod tests {
     use super::*;
     use crate::color::Rgb;
-    use crate::paths::RayFlags;
 
     fn seg(o: Vec3, d: Vec3, t1: f32) -> Seg {
         Seg {
@@ -338,16 +337,7 @@ mod tests {
     }
 
     fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
-        StoredRay {
-            origin: o,
-            dir: d.normalize(),
-            length,
-            power: Rgb::WHITE,
-            path: 0,
-            end_instance: 0,
-            bounce: 0,
-            flags: RayFlags::default(),
-        }
+        StoredRay::new(o, d.normalize(), length, Rgb::WHITE)
     }
 
     #[test]

@@ -122,14 +122,16 @@ impl KnnQuery {
 /// A candidate: ordered by distance, then by key bits (a total order, so answers are
 /// unique).
 #[derive(Clone, Copy, Debug)]
-struct Cand {
-    d: f32,
+pub(crate) struct Cand {
+    /// Metric distance, metres.
+    pub(crate) d: f32,
     id: u64,
-    key: RayKey,
+    /// The ray.
+    pub(crate) key: RayKey,
 }
 
 impl Cand {
-    fn new(d: f32, key: RayKey) -> Self {
+    pub(crate) fn new(d: f32, key: RayKey) -> Self {
         Cand {
             d,
             id: key.data().as_ffi(),

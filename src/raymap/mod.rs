@@ -37,7 +37,7 @@ mod brute_force;
 mod budget;
 mod build;
 pub(crate) mod geometry;
-mod knn;
+pub(crate) mod knn;
 mod node;
 mod range;
 mod scratch;
@@ -299,19 +299,9 @@ impl RayMap {
 mod tests {
     use super::*;
     use crate::color::Rgb;
-    use crate::paths::RayFlags;
 
     fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
-        StoredRay {
-            origin: o,
-            dir: d.normalize(),
-            length,
-            power: Rgb::WHITE,
-            path: 0,
-            end_instance: 0,
-            bounce: 0,
-            flags: RayFlags::default(),
-        }
+        StoredRay::new(o, d.normalize(), length, Rgb::WHITE)
     }
 
     #[test]
