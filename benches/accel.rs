@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use raymap::accel::SceneAccel;
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Ray, Vec3};
+use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain, sample_uniform_sphere};
 use raymap::scene::Scene;
 
@@ -21,16 +22,7 @@ fn large_scene() -> Scene {
 }
 
 fn build(scene: &Scene) -> SceneAccel {
-    SceneAccel::new(
-        scene
-            .meshes
-            .iter()
-            .map(|m| (m.positions.as_slice(), m.triangles.as_slice())),
-        scene
-            .instances
-            .iter()
-            .map(|i| (i.mesh, i.world_from_object)),
-    )
+    PreparedScene::build_accel(scene)
 }
 
 /// Origins uniform in the scene bounds, directions uniform on the sphere.

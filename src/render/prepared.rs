@@ -18,7 +18,20 @@ impl PreparedScene {
     /// Builds the BVHs and the light set of `scene`.
     #[must_use]
     pub fn new(scene: Scene) -> Self {
-        let accel = SceneAccel::new(
+        let accel = Self::build_accel(&scene);
+        let lights = LightSet::new(&scene);
+        PreparedScene {
+            scene,
+            accel,
+            lights,
+        }
+    }
+
+    /// The two-level BVH over `scene`'s meshes and instances (instance indices = the
+    /// scene's).
+    #[must_use]
+    pub fn build_accel(scene: &Scene) -> SceneAccel {
+        SceneAccel::new(
             scene
                 .meshes
                 .iter()
@@ -27,13 +40,7 @@ impl PreparedScene {
                 .instances
                 .iter()
                 .map(|i| (i.mesh, i.world_from_object)),
-        );
-        let lights = LightSet::new(&scene);
-        PreparedScene {
-            scene,
-            accel,
-            lights,
-        }
+        )
     }
 
     /// The closest hit along `ray` and its surface interaction.
