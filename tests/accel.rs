@@ -302,3 +302,33 @@ fn closed_mesh_is_watertight_at_vertices_and_edges() {
     );
     assert_eq!(leaks, 0);
 }
+
+/// Rays along the axes, with −0.0 direction components (as `-Vec3::Y` has), must hit a flat
+/// floor under them: obvhs's traversal would miss them if given the −0.0 as is.
+#[test]
+fn axis_aligned_rays_with_negative_zero_components_hit() {
+    let positions = vec![
+        Vec3::new(-1.0, 0.0, -1.0),
+        Vec3::new(-1.0, 0.0, 1.0),
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::new(1.0, 0.0, -1.0),
+    ];
+    let tris = vec![[0, 1, 2], [0, 2, 3]];
+    let accel = SceneAccel::new(
+        [(positions.as_slice(), tris.as_slice())],
+        [(0, Affine3A::IDENTITY)],
+    );
+    for (o, d) in [
+        (Vec3::new(0.2, 1.0, -0.3), -Vec3::Y),
+        (Vec3::new(0.2, 1.0, -0.3), Vec3::new(0.0, -1.0, 0.0)),
+        (Vec3::new(0.2, -1.0, 0.3), Vec3::Y),
+        (Vec3::new(0.2, -1.0, 0.3), Vec3::new(-0.0, 1.0, -0.0)),
+    ] {
+        let hit = accel.intersect(&Ray::new(o, d));
+        assert!(
+            hit.is_some_and(|h| (h.t - 1.0).abs() < 1e-5),
+            "{o} {d}: {hit:?}"
+        );
+        assert!(accel.occluded(&Ray::segment(o, d, 2.0)), "{o} {d}");
+    }
+}

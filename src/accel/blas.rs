@@ -147,6 +147,15 @@ impl MeshBvh {
 fn traversal_ray(origin: Vec3A, dir: Vec3A, t_max: f32) -> (obvhs::ray::Ray, f32) {
     const BACK_OFF: f32 = 4e-4;
     let back = BACK_OFF / dir.length().max(1e-30);
+    let dir = positive_zeros(dir);
     let ray = obvhs::ray::Ray::new(origin - dir * back, dir, 0.0, t_max + back);
     (ray, back)
+}
+
+/// `v` with every −0.0 component turned into +0.0. obvhs's 8-wide traversal misses every
+/// hit of a ray with a −0.0 direction component (e.g. exactly `−Vec3::Y`): its octant
+/// and its inverse direction disagree on the sign of zero.
+#[inline]
+pub(crate) fn positive_zeros(v: Vec3A) -> Vec3A {
+    v + Vec3A::ZERO
 }

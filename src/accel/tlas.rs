@@ -1,6 +1,7 @@
 use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::{BvhBuildParams, bvh2::Bvh2, ray::RayHit};
 
+use crate::accel::blas::positive_zeros;
 use crate::accel::{Hit, MeshBvh, triangle_overlaps_box};
 use crate::math::{Aabb, Ray};
 
@@ -104,7 +105,12 @@ impl SceneAccel {
         if self.instances.is_empty() {
             return None;
         }
-        let top_ray = obvhs::ray::Ray::new(ray.origin.into(), ray.dir.into(), 0.0, ray.t_max);
+        let top_ray = obvhs::ray::Ray::new(
+            ray.origin.into(),
+            positive_zeros(ray.dir.into()),
+            0.0,
+            ray.t_max,
+        );
         let mut top_hit = RayHit::none();
         let mut best: Option<Hit> = None;
         self.top.ray_traverse(top_ray, &mut top_hit, |r, slot| {
@@ -135,7 +141,12 @@ impl SceneAccel {
         if self.instances.is_empty() {
             return false;
         }
-        let top_ray = obvhs::ray::Ray::new(ray.origin.into(), ray.dir.into(), 0.0, ray.t_max);
+        let top_ray = obvhs::ray::Ray::new(
+            ray.origin.into(),
+            positive_zeros(ray.dir.into()),
+            0.0,
+            ray.t_max,
+        );
         !self.top.ray_traverse_miss(top_ray, |r, slot| {
             let inst = &self.instances[self.top.primitive_indices[slot] as usize];
             let o = inst.object_from_world.transform_point3a(r.origin);
