@@ -5,6 +5,11 @@ use clap::{Args, ValueEnum};
 pub enum Integrator {
     /// Unbiased reference path tracer (next-event estimation + MIS, Russian roulette).
     Path,
+    /// Direct visualization of the ray map: indirect light and caustics from density
+    /// estimates over photon rays (metric from --metric), direct light by shadow rays.
+    Raymap,
+    /// The same with a classic photon map over the rays' hit points.
+    Photonmap,
 }
 
 /// The kNN ranking metric of ray-map queries.

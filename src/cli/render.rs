@@ -6,9 +6,12 @@ use clap::Args;
 
 use raymap::image::{ToneMap, ToneMapOptions, write_image};
 use raymap::load::{LoadOptions, load_scene};
-use raymap::render::{PreparedScene, RenderSettings, render_image};
+use raymap::render::{
+    DensityMaps, DensitySettings, DensitySource, PreparedScene, RenderSettings, RenderStats,
+    render_density, render_image,
+};
 
-use super::options::SharedOptions;
+use super::options::{Integrator, SharedOptions};
 use super::progress;
 
 /// Arguments of `raymap render`.
@@ -84,27 +87,70 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     settings.validate()?;
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
 
-    let (image, stats, build_s) = s.with_pool(|| {
+    let (image, stats, build_s, phases) = s.with_pool(|| {
         let t = Instant::now();
         let prepared = PreparedScene::new(scene);
         let build_s = t.elapsed().as_secs_f64();
         if prepared.lights.is_empty() {
             eprintln!("warning: the scene has no light; the image will be black");
         }
+        let source = match s.integrator {
+            Integrator::Path => None,
+            Integrator::Raymap => Some(DensitySource::RayMap(s.metric.metric())),
+            Integrator::Photonmap => Some(DensitySource::PhotonMap),
+        };
+        let mut density = source.map(|source| {
+            let maps = DensityMaps::build(
+                &prepared,
+                &DensitySettings {
+                    photons: s.photon_settings(),
+                    source,
+                    k: s.k as usize,
+                    caustic_k: s.k as usize,
+                    extension: 1e-4 * prepared.scene.bounds().diagonal(),
+                },
+                &camera,
+                &settings,
+            );
+            if !s.quiet {
+                let st = maps.stats();
+                eprintln!(
+                    "photons: {} paths in {:.2} s; maps ({} indirect, {} caustic rays) built and refined in {:.2} s",
+                    st.paths, st.photon_s, st.global_rays, st.caustic_rays, st.tree_s
+                );
+            }
+            maps
+        });
         let bar = progress::bar(
             u64::from(settings.width) * u64::from(settings.height),
             "px",
             s.quiet,
         );
-        let (image, stats) = render_image(&prepared, &camera, &settings, &|done| {
+        let show = |done| {
             if let Some(b) = &bar {
                 b.set_position(done);
             }
-        });
+        };
+        let (image, stats) = match density.as_mut() {
+            None => render_image(&prepared, &camera, &settings, &show),
+            Some(maps) => {
+                let t = Instant::now();
+                let image = render_density(&prepared, maps, &camera, &settings, &show);
+                let stats = RenderStats {
+                    samples: u64::from(settings.width)
+                        * u64::from(settings.height)
+                        * u64::from(settings.spp),
+                    nonfinite_samples: 0,
+                    render_s: t.elapsed().as_secs_f64(),
+                };
+                (image, stats)
+            }
+        };
         if let Some(b) = bar {
             b.finish_and_clear();
         }
-        (image, stats, build_s)
+        let phases = density.as_ref().map(|m| m.stats().clone());
+        (image, stats, build_s, phases)
     })?;
 
     let t = Instant::now();
@@ -153,6 +199,8 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
             "samples": stats.samples,
             "nonfinite_samples": stats.nonfinite_samples,
             "mean_luminance": image.mean_luminance(),
+            "integrator": format!("{:?}", s.integrator).to_lowercase(),
+            "phases": phases,
         });
         println!("{summary:#}");
     }

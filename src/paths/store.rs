@@ -116,6 +116,28 @@ impl PathStore {
         self.paths[i as usize].light = light;
     }
 
+    /// A store holding only the rays for which `keep` is true, with their fields (path,
+    /// bounce, flags) unchanged and each path listing its kept rays in order. Keys differ
+    /// from this store's.
+    #[must_use]
+    pub fn subset(&self, keep: impl Fn(&StoredRay) -> bool) -> PathStore {
+        let mut out = PathStore::with_capacity(self.paths.len(), 0);
+        for path in &self.paths {
+            let rays = path
+                .rays
+                .iter()
+                .filter_map(|&k| self.rays.get(k))
+                .filter(|r| keep(r))
+                .map(|r| out.rays.insert(*r))
+                .collect();
+            out.paths.push(PhotonPath {
+                light: path.light,
+                rays,
+            });
+        }
+        out
+    }
+
     /// Approximate heap bytes per stored ray (slot + key in its path list).
     #[must_use]
     pub fn bytes_per_ray() -> usize {
@@ -161,5 +183,23 @@ mod tests {
         );
         assert_eq!(s.ray_count(), 2);
         assert!(std::mem::size_of::<StoredRay>() <= 56);
+    }
+
+    #[test]
+    fn subset_keeps_fields_and_order() {
+        let mut s = PathStore::default();
+        s.push_path(0, [ray(0.0), ray(1.0), ray(2.0)]);
+        s.push_path(1, [ray(3.0)]);
+        let sub = s.subset(|r| r.bounce >= 1);
+        assert_eq!(sub.path_count(), 2);
+        assert_eq!(sub.ray_count(), 2);
+        let bounces: Vec<u8> = sub
+            .path(0)
+            .rays
+            .iter()
+            .map(|&k| sub.ray(k).unwrap().bounce)
+            .collect();
+        assert_eq!(bounces, vec![1, 2]);
+        assert!(sub.path(1).rays.is_empty());
     }
 }

@@ -6,6 +6,7 @@
 //! are bit-identical whatever the thread count.
 
 mod bsdf;
+mod density;
 mod direct;
 mod film;
 mod path;
@@ -13,6 +14,7 @@ mod prepared;
 mod visible;
 
 pub use bsdf::{Bsdf, BsdfSample, TransportMode};
+pub use density::{DensityMaps, DensitySettings, DensitySource, DensityStats, render_density};
 pub use direct::{LightSample, sample_light};
 pub use film::{RenderSettings, RenderStats, render_image};
 pub use path::PathTracer;
