@@ -100,10 +100,6 @@ fn run_queries(
 
 fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     let s = &a.shared;
-    s.validate()?;
-    if s.radius.is_some() {
-        anyhow::bail!("bench queries measures k-nearest queries; use --k, not --radius");
-    }
     let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
     let height = s.height.unwrap_or(s.width);
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;

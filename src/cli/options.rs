@@ -34,17 +34,6 @@ impl MetricArg {
     }
 }
 
-/// The intersection domain of fixed-radius (`--radius`) ray-map queries.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum DomainArg {
-    /// Disc in the tangent plane.
-    Disc,
-    /// Half-ball on the front side of the surface.
-    Hemisphere,
-    /// Ball around the point.
-    Sphere,
-}
-
 /// Render and photon options shared by every subcommand that renders or traces.
 #[derive(Clone, Debug, Args)]
 pub struct SharedOptions {
@@ -81,31 +70,15 @@ pub struct SharedOptions {
     /// Neighbours per density-estimation query.
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub k: u32,
-    /// Fixed query radius in metres instead of k nearest neighbours.
-    #[arg(long)]
-    pub radius: Option<f32>,
     /// kNN ranking metric.
     #[arg(long, value_enum, default_value_t = MetricArg::TangentPlane)]
     pub metric: MetricArg,
-    /// Domain of fixed-radius queries.
-    #[arg(long, value_enum, default_value_t = DomainArg::Disc)]
-    pub domain: DomainArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
 
 impl SharedOptions {
-    /// Checks the values clap cannot check alone.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        if let Some(r) = self.radius
-            && !(r.is_finite() && r > 0.0)
-        {
-            anyhow::bail!("--radius must be a positive number of metres, got {r}");
-        }
-        Ok(())
-    }
-
     /// The photon-tracing settings these options ask for.
     pub fn photon_settings(&self) -> raymap::photon::PhotonSettings {
         raymap::photon::PhotonSettings {

@@ -60,7 +60,6 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     // Refuse an unsupported output before doing any work.
     raymap::image::check_output_path(&a.output)?;
     let s = &a.shared;
-    s.validate()?;
 
     let t0 = Instant::now();
     let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
