@@ -352,6 +352,7 @@ fn bench_queries_prints_every_structure_and_verifies() {
         v["structures"]["raymap"]["mean_radius"],
         v["structures"]["raycache"]["mean_radius"]
     );
+    // A flag the command does not take is a usage error.
     let o = raymap(&[
         "bench",
         "queries",
@@ -359,5 +360,5 @@ fn bench_queries_prints_every_structure_and_verifies() {
         "--radius",
         "0.1",
     ]);
-    assert_user_error(&o, "--radius");
+    assert_eq!(o.status.code(), Some(2));
 }
