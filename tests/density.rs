@@ -59,6 +59,7 @@ fn furnace_for_every_estimator() {
         spp: 2,
         seed: 3,
         max_depth: 12,
+        min_scatter: 0,
     };
     let photons = PhotonSettings {
         photons: 60_000,
@@ -107,6 +108,7 @@ fn density_renders_do_not_depend_on_thread_count() {
         spp: 2,
         seed: 1,
         max_depth: 8,
+        min_scatter: 0,
     };
     let settings = DensitySettings {
         photons: PhotonSettings {
@@ -160,6 +162,7 @@ fn cornell_box_mean_luminance_within_three_percent() {
         spp: 1,
         seed: 2,
         max_depth: 12,
+        min_scatter: 0,
     };
     for source in [
         DensitySource::RayMap(Metric::Segment),

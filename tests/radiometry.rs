@@ -34,6 +34,7 @@ fn cornell_box_converges_to_the_reference() {
             spp,
             seed: 1,
             max_depth: 12,
+            min_scatter: 0,
         };
         let (img, stats) = render_image(&prepared, &camera, &settings, &|_| {});
         assert_eq!(stats.nonfinite_samples, 0);
@@ -55,5 +56,32 @@ fn cornell_box_converges_to_the_reference() {
     assert!(
         errors[1] < errors[0] * 0.25,
         "rel_mse does not fall: {errors:?}"
+    );
+}
+
+/// The indirect image (light after two or more scattering events) against the reference's
+/// `indirect.exr` (= total − direct).
+#[test]
+fn indirect_aov_matches_the_reference_indirect_image() {
+    let Some(dir) = reference_dir() else { return };
+    let scene = load_scene(&dir.join("scene.gltf"), &LoadOptions::default()).unwrap();
+    let camera = scene.camera_or_default(None, 1.0).unwrap();
+    let prepared = PreparedScene::new(scene);
+    let reference = read_exr(&dir.join("indirect.exr")).unwrap();
+    let settings = RenderSettings {
+        width: reference.width as u32,
+        height: reference.height as u32,
+        spp: 16,
+        seed: 4,
+        max_depth: 12,
+        min_scatter: 2,
+    };
+    let (img, _) = render_image(&prepared, &camera, &settings, &|_| {});
+    let c = compare(&img, &reference, None, 0.01).unwrap();
+    eprintln!("indirect: lum ratio {:.4}", c.regions.all.lum_ratio);
+    assert!(
+        (c.regions.all.lum_ratio - 1.0).abs() < 0.02,
+        "{}",
+        c.regions.all.lum_ratio
     );
 }

@@ -107,6 +107,7 @@ fn furnace_inside_an_emitting_diffuse_box() {
             spp: 32,
             seed: 1,
             max_depth,
+            min_scatter: 0,
         };
         let (img, stats) = render_image(&prepared, &cam, &settings, &|_| {});
         assert_eq!(stats.nonfinite_samples, 0);
@@ -148,6 +149,7 @@ fn point_light_on_a_diffuse_floor() {
         spp: 4,
         seed: 0,
         max_depth: 2,
+        min_scatter: 0,
     };
     let (img, _) = render_image(&prepared, &cam, &settings, &|_| {});
     let want = rho / std::f32::consts::PI * intensity / 4.0;
@@ -226,6 +228,7 @@ fn images_do_not_depend_on_thread_count() {
         spp: 4,
         seed: 9,
         max_depth: 8,
+        min_scatter: 0,
     };
     let render = |threads| {
         let pool = rayon::ThreadPoolBuilder::new()

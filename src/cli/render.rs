@@ -30,9 +30,20 @@ pub struct RenderArgs {
     /// PNG tone map.
     #[arg(long, value_enum, default_value_t = ToneMapArg::Clamp)]
     tonemap: ToneMapArg,
+    /// Write only one component of the light: `indirect` = what reached the camera after
+    /// two or more scattering events (no emission seen directly or through one bounce, no
+    /// direct lighting at the first vertex).
+    #[arg(long, value_enum)]
+    aov: Option<AovArg>,
     /// Print a JSON summary (timings, settings) on stdout.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum AovArg {
+    /// Light after two or more scattering events.
+    Indirect,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -82,6 +93,10 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         spp: s.spp,
         seed: s.seed,
         max_depth: s.max_depth,
+        min_scatter: match a.aov {
+            None => 0,
+            Some(AovArg::Indirect) => 2,
+        },
     };
     settings.validate()?;
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;

@@ -295,7 +295,10 @@ fn sample_radiance(
     rng: &mut CounterRng,
     scratch: &mut Scratch,
 ) -> Rgb {
-    let (vp, emitted) = first_diffuse_hit(scene, ray, settings.max_depth.saturating_sub(1), rng);
+    // Scattering events so far: the specular chain, then the visible point itself.
+    let min = settings.min_scatter;
+    let (vp, emitted) =
+        first_diffuse_hit(scene, ray, settings.max_depth.saturating_sub(1), min, rng);
     let Some(vp) = vp else {
         return emitted;
     };
@@ -304,7 +307,10 @@ fn sample_radiance(
     let mut l = emitted;
     // Direct light by a shadow ray (light sampling only: emission found by BSDF sampling
     // belongs to the photon estimates' bounce-0 rays, which are left out of the maps).
-    if let Some(ls) = sample_light(scene, vp.si.p, rng.next_f32(), rng.next_2d()) {
+    let direct_counted = vp.specular_bounces + 1 >= min;
+    if let Some(ls) =
+        sample_light(scene, vp.si.p, rng.next_f32(), rng.next_2d()).filter(|_| direct_counted)
+    {
         let f = bsdf.eval(vp.wo, ls.wi);
         let cos = bsdf.side_normal(vp.wo).dot(ls.wi);
         if !f.is_black() && cos > 0.0 && scene.unoccluded(vp.si.p, vp.si.ng, &ls) {

@@ -24,6 +24,9 @@ pub struct RenderSettings {
     /// Maximum path length in segments, camera ray included (12 = Mitsuba's default used by
     /// the reference renders).
     pub max_depth: u32,
+    /// Count only light that scattered at least this many times (0 = the full image, 2 =
+    /// the indirect image).
+    pub min_scatter: u32,
 }
 
 impl Default for RenderSettings {
@@ -34,6 +37,7 @@ impl Default for RenderSettings {
             spp: 64,
             seed: 0,
             max_depth: 12,
+            min_scatter: 0,
         }
     }
 }
@@ -84,6 +88,7 @@ pub fn render_image(
     let start = Instant::now();
     let tracer = PathTracer {
         max_depth: settings.max_depth,
+        min_scatter: settings.min_scatter,
         ..Default::default()
     };
     let (w, h) = (settings.width, settings.height);

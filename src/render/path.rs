@@ -13,6 +13,10 @@ pub struct PathTracer {
     pub max_depth: u32,
     /// Segment count from which Russian roulette may end a path.
     pub rr_depth: u32,
+    /// Only light that scattered at least this many times before reaching the camera is
+    /// counted (0 = everything; 2 = the indirect image: no emission seen directly or
+    /// through one bounce, no direct lighting).
+    pub min_scatter: u32,
 }
 
 impl Default for PathTracer {
@@ -20,6 +24,7 @@ impl Default for PathTracer {
         PathTracer {
             max_depth: 12,
             rr_depth: 5,
+            min_scatter: 0,
         }
     }
 }
@@ -42,7 +47,7 @@ impl PathTracer {
 
             // Emission found by BSDF sampling, weighted against light sampling.
             let le = scene.emitted(&si, wo);
-            if !le.is_black() {
+            if !le.is_black() && segment > self.min_scatter {
                 let weight = if prev_pdf.is_infinite() {
                     1.0
                 } else {
@@ -62,7 +67,9 @@ impl PathTracer {
             // Next-event estimation (adds a path of segment + 1 segments).
             if bsdf.has_diffuse() {
                 let (u_sel, u_light) = (rng.next_f32(), rng.next_2d());
-                if let Some(ls) = sample_light(scene, si.p, u_sel, u_light) {
+                // A light sample here has scattered `segment` times (this vertex included).
+                let counted = segment >= self.min_scatter;
+                if let Some(ls) = sample_light(scene, si.p, u_sel, u_light).filter(|_| counted) {
                     let f = bsdf.eval(wo, ls.wi);
                     let cos = bsdf.side_normal(wo).dot(ls.wi);
                     if !f.is_black() && cos > 0.0 && scene.unoccluded(si.p, si.ng, &ls) {

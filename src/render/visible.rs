@@ -24,12 +24,14 @@ pub struct VisiblePoint {
 
 /// Follows `ray` through specular bounces (choosing each lobe with `rng`) to the first
 /// surface with a diffuse lobe, giving up after `max_specular` bounces or when the path
-/// escapes. Returns the radiance emitted along the way in either case.
+/// escapes. Returns the radiance emitted along the way in either case, counting only
+/// emission met after at least `min_scatter` bounces.
 #[must_use]
 pub fn first_diffuse_hit(
     scene: &PreparedScene,
     mut ray: Ray,
     max_specular: u32,
+    min_scatter: u32,
     rng: &mut CounterRng,
 ) -> (Option<VisiblePoint>, Rgb) {
     let mut throughput = Rgb::WHITE;
@@ -39,7 +41,9 @@ pub fn first_diffuse_hit(
             break;
         };
         let wo = -ray.dir;
-        emitted += throughput * scene.emitted(&si, wo);
+        if bounce >= min_scatter {
+            emitted += throughput * scene.emitted(&si, wo);
+        }
         let material = &scene.scene.materials[si.material as usize];
         let bsdf = Bsdf::new(&scene.scene, material, &si);
         if bsdf.has_diffuse() {
@@ -99,7 +103,7 @@ pub fn visible_points(
             let pixel = u64::from(y) * u64::from(width) + u64::from(x);
             let mut rng = CounterRng::new(crate::sampling::Domain::Pixel, seed, pixel, 0);
             let ray = camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5), width, height);
-            first_diffuse_hit(scene, ray, 8, &mut rng)
+            first_diffuse_hit(scene, ray, 8, 0, &mut rng)
                 .0
                 .map(|v| ((x, y), v))
         })
