@@ -362,3 +362,19 @@ fn bench_queries_prints_every_structure_and_verifies() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn negative_extension_is_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = raymap(&[
+        "render",
+        &bundled("cornell-box.gltf"),
+        "--integrator",
+        "raymap",
+        "--extension=-1",
+        "-o",
+        dir.path().join("x.png").to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "--extension");
+    no_files_but(dir.path(), &[]);
+}

@@ -142,8 +142,8 @@ fn density_renders_do_not_depend_on_thread_count() {
 }
 
 /// The reference Cornell box (`../shared/reference`, skipped when absent): the ray-map
-/// render (half-ball estimator) and the photon-map render land within 3 % of the
-/// reference's mean luminance.
+/// renders (disc and half-ball estimators) and the photon-map render land within 3 % of
+/// the reference's mean luminance.
 #[test]
 fn cornell_box_mean_luminance_within_three_percent() {
     let dir =
@@ -165,6 +165,7 @@ fn cornell_box_mean_luminance_within_three_percent() {
         min_scatter: 0,
     };
     for source in [
+        DensitySource::RayMap(Metric::TangentPlane),
         DensitySource::RayMap(Metric::Segment),
         DensitySource::PhotonMap,
     ] {

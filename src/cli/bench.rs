@@ -103,6 +103,9 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
     let height = s.height.unwrap_or(s.width);
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
+    // Rays end exactly on surfaces but their plane crossings are computed by another
+    // formula; the default extension (1e-4 of the scene size) keeps them indexed.
+    let extension = s.extension(scene.bounds().diagonal())?;
     let k = s.k as usize;
     let metric = s.metric.metric();
     let verify = a.verify;
@@ -114,7 +117,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
         if prepared.lights.is_empty() {
             anyhow::bail!("the scene has no light, so there are no photons to query");
         }
-        let bounds = prepared.scene.bounds();
+        let bounds = RayMap::root_box_for(prepared.scene.bounds(), extension);
         let (store, pstats) = trace_photons_with_stats(&prepared, &s.photon_settings());
         if !quiet {
             eprintln!(
@@ -136,9 +139,6 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
                 KnnQuery::surface(v.si.p, n, metric, k)
             })
             .collect();
-        // Rays end exactly on surfaces but their plane crossings are computed by another
-        // formula; a tolerance of 1e-4 of the scene size keeps them all on the indexed part.
-        let extension = 1e-4 * bounds.diagonal();
 
         let t = Instant::now();
         let map = RayMap::new(

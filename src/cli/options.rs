@@ -73,12 +73,27 @@ pub struct SharedOptions {
     /// kNN ranking metric.
     #[arg(long, value_enum, default_value_t = MetricArg::TangentPlane)]
     pub metric: MetricArg,
+    /// Metres each photon ray is indexed past its end point, so that ray-map queries also
+    /// count plane crossings there (reduces the darkening of concave corners; can leak
+    /// light through thin walls) [default: 1e-4 of the scene diagonal, a rounding
+    /// tolerance].
+    #[arg(long)]
+    pub extension: Option<f32>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
 
 impl SharedOptions {
+    /// The ray extension in metres for a scene whose bounds have diagonal `diagonal`.
+    pub fn extension(&self, diagonal: f32) -> anyhow::Result<f32> {
+        match self.extension {
+            None => Ok(1e-4 * diagonal),
+            Some(e) if e.is_finite() && e >= 0.0 => Ok(e),
+            Some(e) => anyhow::bail!("--extension must be a finite number of metres ≥ 0, got {e}"),
+        }
+    }
+
     /// The photon-tracing settings these options ask for.
     pub fn photon_settings(&self) -> raymap::photon::PhotonSettings {
         raymap::photon::PhotonSettings {

@@ -100,6 +100,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     };
     settings.validate()?;
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
+    let extension = s.extension(scene.bounds().diagonal())?;
 
     let (image, stats, build_s, phases) = s.with_pool(|| {
         let t = Instant::now();
@@ -121,7 +122,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
                     source,
                     k: s.k as usize,
                     caustic_k: s.k as usize,
-                    extension: 1e-4 * prepared.scene.bounds().diagonal(),
+                    extension,
                 },
                 &camera,
                 &settings,

@@ -181,6 +181,17 @@ impl RayMap {
         map
     }
 
+    /// The root box to give a map over the rays of a scene with bounds `scene` when rays
+    /// are extended by `extension` metres: the scene bounds grown by 1e-3 of their diagonal
+    /// plus the extension. Rays end exactly on the scene's outermost surfaces (the walls
+    /// of a room), and clipping their indexed interval to the unpadded box would cut their
+    /// end point — and every plane crossing there — away by rounding.
+    #[must_use]
+    pub fn root_box_for(scene: Aabb, extension: f32) -> Aabb {
+        let pad = Vec3::splat(1e-3 * scene.diagonal() + extension);
+        Aabb::new(scene.min - pad, scene.max + pad)
+    }
+
     /// A map like [`RayMap::new`] but refined up front wherever the termination rules
     /// (and the budget) allow; for tests and comparisons.
     #[must_use]
@@ -302,6 +313,25 @@ mod tests {
 
     fn ray(o: Vec3, d: Vec3, length: f32) -> StoredRay {
         StoredRay::new(o, d.normalize(), length, Rgb::WHITE)
+    }
+
+    #[test]
+    fn root_box_keeps_rays_ending_on_the_scene_bounds_whole() {
+        // A ray ending exactly on the scene's outermost face keeps its end (and extension)
+        // on the indexed interval only with the padded root box.
+        let scene = Aabb::new(Vec3::ZERO, Vec3::new(0.556, 0.5488, 0.5592));
+        let store = PathStore::default();
+        let end = Vec3::new(0.3, 0.2, 0.5592);
+        let o = Vec3::new(0.1, 0.4, 0.1);
+        let r = ray(o, end - o, (end - o).length());
+        let ext = 1e-4;
+        let s = RayMapSettings {
+            extension: ext,
+            ..RayMapSettings::DEFAULT
+        };
+        let map = RayMap::new(&store, RayMap::root_box_for(scene, ext), s);
+        let (_, t1) = map.indexed_interval(&r).unwrap();
+        assert!(t1 >= r.length + ext * 0.999, "{t1} vs {}", r.length + ext);
     }
 
     #[test]

@@ -190,7 +190,7 @@ impl DensityMaps {
         let (store, pstats) = trace_photons_with_stats(scene, &settings.photons);
         let photon_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let bounds = scene.scene.bounds();
+        let bounds = RayMap::root_box_for(scene.scene.bounds(), settings.extension);
         let global = store.subset(|r| r.bounce >= 1 && !is_caustic(r));
         let caustic = store.subset(is_caustic);
         drop(store);
