@@ -431,7 +431,7 @@ impl RayCache {
 mod tests {
     use super::*;
     use crate::color::Rgb;
-    use crate::paths::{RayFlags, StoredRay};
+    use crate::paths::StoredRay;
     use crate::raymap::Metric;
 
     fn store_of_vertical_rays() -> PathStore {
@@ -440,19 +440,7 @@ mod tests {
         for i in 0..21 {
             for j in 0..21 {
                 let o = Vec3::new(i as f32 * 0.1, 1.0, j as f32 * 0.1);
-                store.push_path(
-                    0,
-                    [StoredRay {
-                        origin: o,
-                        dir: -Vec3::Y,
-                        length: 1.0,
-                        power: Rgb::WHITE,
-                        path: 0,
-                        end_instance: 0,
-                        bounce: 0,
-                        flags: RayFlags::default(),
-                    }],
-                );
+                store.push_path(0, [StoredRay::new(o, -Vec3::Y, 1.0, Rgb::WHITE)]);
             }
         }
         store

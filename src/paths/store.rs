@@ -150,19 +150,9 @@ mod tests {
     use super::*;
     use crate::color::Rgb;
     use crate::math::Vec3;
-    use crate::paths::RayFlags;
 
     fn ray(x: f32) -> StoredRay {
-        StoredRay {
-            origin: Vec3::splat(x),
-            dir: Vec3::X,
-            length: 1.0,
-            power: Rgb::WHITE,
-            path: 0,
-            end_instance: 0,
-            bounce: 0,
-            flags: RayFlags::default(),
-        }
+        StoredRay::new(Vec3::splat(x), Vec3::X, 1.0, Rgb::WHITE)
     }
 
     #[test]

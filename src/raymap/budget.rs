@@ -145,7 +145,7 @@ mod tests {
     use super::*;
     use crate::color::Rgb;
     use crate::math::{Aabb, Vec3};
-    use crate::paths::{RayFlags, StoredRay};
+    use crate::paths::StoredRay;
     use crate::raymap::RayMapSettings;
 
     #[test]
@@ -154,15 +154,13 @@ mod tests {
         // splits on x duplicate all; collapsing must give back the original set.
         let mut store = PathStore::default();
         let rays: Vec<StoredRay> = (0..200)
-            .map(|i| StoredRay {
-                origin: Vec3::new(0.0, i as f32 / 200.0, (i % 7) as f32 / 7.0),
-                dir: Vec3::X,
-                length: 1.0,
-                power: Rgb::WHITE,
-                path: 0,
-                end_instance: 0,
-                bounce: 0,
-                flags: RayFlags::default(),
+            .map(|i| {
+                StoredRay::new(
+                    Vec3::new(0.0, i as f32 / 200.0, (i % 7) as f32 / 7.0),
+                    Vec3::X,
+                    1.0,
+                    Rgb::WHITE,
+                )
             })
             .collect();
         store.push_path(0, rays);

@@ -106,21 +106,17 @@ impl RayMap {
 mod tests {
     use crate::color::Rgb;
     use crate::math::{Aabb, Vec3};
-    use crate::paths::{PathStore, RayFlags, StoredRay};
+    use crate::paths::{PathStore, StoredRay};
     use crate::raymap::{RayMap, RayMapSettings};
 
     fn ray(i: usize) -> StoredRay {
         let f = i as f32;
-        StoredRay {
-            origin: Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
-            dir: Vec3::new(1.0, (f * 0.3).sin(), (f * 0.7).cos()).normalize(),
-            length: 0.2,
-            power: Rgb::WHITE,
-            path: 0,
-            end_instance: 0,
-            bounce: 0,
-            flags: RayFlags::default(),
-        }
+        StoredRay::new(
+            Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
+            Vec3::new(1.0, (f * 0.3).sin(), (f * 0.7).cos()).normalize(),
+            0.2,
+            Rgb::WHITE,
+        )
     }
 
     #[test]

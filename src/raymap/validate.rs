@@ -288,7 +288,7 @@ impl RayMap {
 mod tests {
     use crate::color::Rgb;
     use crate::math::{Aabb, Vec3};
-    use crate::paths::{PathStore, RayFlags, StoredRay};
+    use crate::paths::{PathStore, StoredRay};
     use crate::raymap::node::NodeKind;
     use crate::raymap::{RayMap, RayMapSettings};
 
@@ -297,16 +297,12 @@ mod tests {
         let rays: Vec<StoredRay> = (0..100)
             .map(|i| {
                 let f = i as f32;
-                StoredRay {
-                    origin: Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
-                    dir: Vec3::new((f * 0.9).cos(), (f * 0.3).sin(), 0.5).normalize(),
-                    length: 0.3,
-                    power: Rgb::WHITE,
-                    path: 0,
-                    end_instance: 0,
-                    bounce: 0,
-                    flags: RayFlags::default(),
-                }
+                StoredRay::new(
+                    Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
+                    Vec3::new((f * 0.9).cos(), (f * 0.3).sin(), 0.5).normalize(),
+                    0.3,
+                    Rgb::WHITE,
+                )
             })
             .collect();
         store.push_path(0, rays);
