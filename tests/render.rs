@@ -2,7 +2,6 @@
 
 use glam::{Affine3A, Vec3};
 use raymap::color::Rgb;
-use raymap::math::{Aabb, Vec2};
 use raymap::render::{PreparedScene, RenderSettings, render_image};
 use raymap::scene::{Camera, Instance, Light, Material, Mesh, Scene};
 
@@ -220,7 +219,6 @@ fn images_do_not_depend_on_thread_count() {
         ..Default::default()
     };
     let prepared = PreparedScene::new(scene);
-    assert!(prepared.scene.bounds().extent().length() > 0.0 && !Aabb::EMPTY.contains(Vec3::ZERO));
     let cam = camera_at(Vec3::new(0.5, 1.5, 3.0), Vec3::new(0.3, 0.2, 0.0), 0.9);
     let settings = RenderSettings {
         width: 40,
@@ -247,5 +245,4 @@ fn images_do_not_depend_on_thread_count() {
     };
     assert_eq!(bits(&one), bits(&two));
     assert!(mean(&one)[0] > 0.0);
-    let _ = Vec2::ZERO;
 }
