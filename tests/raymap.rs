@@ -649,7 +649,8 @@ fn lazy_eager_and_frozen_agree_exactly() {
 fn tiny_budget_gives_identical_answers_and_stays_within_it() {
     let store = random_store(11, 800);
     let root_bytes = NODE_BYTES + store.ray_count() * REF_BYTES;
-    let budget = root_bytes + 60 * NODE_BYTES;
+    // Room for a few dozen nodes and their duplicated references beyond the root leaf.
+    let budget = root_bytes + 60 * NODE_BYTES + 1500 * REF_BYTES;
     let limited = RayMapSettings {
         memory_budget_bytes: Some(budget),
         ..settings(0.0)
@@ -698,6 +699,7 @@ fn tiny_budget_gives_identical_answers_and_stays_within_it() {
     let stats = small.stats();
     assert!(stats.collapses > 10, "LRU collapses happened: {stats:?}");
     assert!(free.node_count() > small.node_count());
+    assert!(free.memory_bytes() > 2 * budget, "the budget binds");
 }
 
 #[test]

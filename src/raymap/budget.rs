@@ -3,7 +3,8 @@
 //! # Accounting
 //! `memory_bytes = live nodes × NODE_BYTES + leaf references × REF_BYTES`, where
 //! [`NODE_BYTES`] is `size_of::<Node>()` (box, direction bounds, kind with the leaf's
-//! `Vec` header, LRU stamp, depth) and [`REF_BYTES`] is `size_of::<RayKey>()`. Not counted:
+//! `Vec` header, LRU stamp, depth) and [`REF_BYTES`] is the size of a leaf reference (key
+//! and segment copy, 40 bytes). Not counted:
 //! unused capacity of leaf vectors, free arena slots (reused before the arena grows, so the
 //! arena never holds more than the peak live count), the map's split scratch buffers and
 //! the `RayMap` header. The budget bounds this model, not the allocator's view.
@@ -20,14 +21,15 @@
 //! `max(budget, bytes of the root leaf)`.
 
 use super::RayMap;
+use super::leaf_ray::LeafRay;
 use super::node::{Node, NodeKind};
-use crate::paths::{PathStore, RayKey};
+use crate::paths::PathStore;
 
 /// Bytes charged per node (leaf or interior).
 pub const NODE_BYTES: usize = std::mem::size_of::<Node>();
 
-/// Bytes charged per leaf reference.
-pub const REF_BYTES: usize = std::mem::size_of::<RayKey>();
+/// Bytes charged per leaf reference (the key and a copy of the ray's indexed segment).
+pub const REF_BYTES: usize = std::mem::size_of::<LeafRay>();
 
 /// Bytes of a tree with `nodes` nodes and `refs` references.
 #[inline]
@@ -100,7 +102,7 @@ impl RayMap {
 
     /// Turns the subtree at `i` into one leaf holding the deduplicated union of its live
     /// references; `merged` is scratch space.
-    pub(crate) fn collapse(&mut self, store: &PathStore, i: u32, merged: &mut Vec<RayKey>) {
+    pub(crate) fn collapse(&mut self, store: &PathStore, i: u32, merged: &mut Vec<LeafRay>) {
         merged.clear();
         let mut stack = Vec::new();
         let mut removed_refs = 0usize;
@@ -126,10 +128,10 @@ impl RayMap {
             self.arena.free_pair(c);
             freed += 2;
         }
-        merged.sort_unstable();
-        merged.dedup();
-        merged.retain(|&k| store.ray(k).is_some());
-        let refs: Vec<RayKey> = merged.as_slice().into();
+        merged.sort_unstable_by_key(|r| r.key);
+        merged.dedup_by_key(|r| r.key);
+        merged.retain(|r| store.ray(r.key).is_some());
+        let refs: Vec<LeafRay> = merged.as_slice().into();
         self.ref_total = self.ref_total - removed_refs + refs.len();
         self.arena.live -= freed;
         self.arena.nodes[i as usize].kind = NodeKind::Leaf {

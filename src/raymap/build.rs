@@ -30,11 +30,11 @@
 //! references but scored more rays and visited more nodes: slower.
 
 use super::RayMap;
-use super::geometry::Seg;
+use super::leaf_ray::LeafRay;
 use super::node::{Node, NodeKind, dir_bounds, split_box};
 use super::scratch::QueryStats;
-use crate::math::{Aabb, Vec3};
-use crate::paths::{PathStore, RayKey};
+use crate::math::Aabb;
+use crate::paths::PathStore;
 
 /// How a traversal enters nodes: [`Lazy`] refines and stamps, [`Frozen`] only reads.
 pub(crate) trait Access {
@@ -144,28 +144,19 @@ impl RayMap {
             return false;
         };
         let mut refs = std::mem::take(refs);
-        let mut segs = std::mem::take(&mut self.split_segs);
-        segs.clear();
-        // Keep the live, indexed rays, in step with their segments.
+        // Keep the live rays (their segment copies are exact).
         let before = refs.len();
-        refs.retain(|&k| match store.ray(k).and_then(|r| self.seg(r)) {
-            Some(s) => {
-                segs.push(s);
-                true
-            }
-            None => false,
-        });
+        refs.retain(|r| store.ray(r.key).is_some());
         self.ref_total -= before - refs.len();
         let n = refs.len();
         let plan = if n > self.settings.max_leaf_rays {
-            self.plan_split(i, &segs)
+            self.plan_split(i, &refs)
         } else {
             None
         };
         let Some(plan) = plan else {
             let settled = n > self.settings.max_leaf_rays;
             self.arena.nodes[idx].kind = NodeKind::Leaf { refs, settled };
-            self.split_segs = segs;
             return false;
         };
         // Make room in the budget, or give up for now.
@@ -180,16 +171,14 @@ impl RayMap {
                 refs,
                 settled: false,
             };
-            self.split_segs = segs;
             return false;
         }
-        self.install(i, plan, refs, &segs);
-        self.split_segs = segs;
+        self.install(i, plan, refs);
         true
     }
 
     /// Chooses the split of leaf `i` over the rays `segs`, or `None`.
-    fn plan_split(&mut self, i: u32, segs: &[Seg]) -> Option<Plan> {
+    fn plan_split(&mut self, i: u32, segs: &[LeafRay]) -> Option<Plan> {
         let spatial = self.plan_spatial(i, segs);
         let directional = if self.settings.enable_directional_splits {
             match spatial {
@@ -208,7 +197,7 @@ impl RayMap {
     }
 
     /// The median-midpoint spatial split on the longest axis that separates, or `None`.
-    fn plan_spatial(&mut self, i: u32, segs: &[Seg]) -> Option<Plan> {
+    fn plan_spatial(&mut self, i: u32, segs: &[LeafRay]) -> Option<Plan> {
         let node = &self.arena.nodes[i as usize];
         let b = node.bounds;
         let pb = self.padded(&b);
@@ -224,7 +213,7 @@ impl RayMap {
             }
             // Median of the midpoints of the parts inside the leaf.
             vals.clear();
-            vals.extend(segs.iter().map(|s| {
+            vals.extend(segs.iter().map(|LeafRay { seg: s, .. }| {
                 let (ta, tb) = s.clip(&pb).unwrap_or((s.t0, s.t1));
                 s.o[axis] + s.d[axis] * (0.5 * (ta + tb))
             }));
@@ -244,7 +233,7 @@ impl RayMap {
             );
             let mut nl = 0;
             let mut nr = 0;
-            for s in segs {
+            for LeafRay { seg: s, .. } in segs {
                 nl += usize::from(s.overlaps(&pl));
                 nr += usize::from(s.overlaps(&pr));
             }
@@ -264,13 +253,13 @@ impl RayMap {
     }
 
     /// Replaces leaf `i` by an interior node with two new leaf children.
-    fn install(&mut self, i: u32, plan: Plan, refs: Vec<RayKey>, segs: &[Seg]) {
+    fn install(&mut self, i: u32, plan: Plan, refs: Vec<LeafRay>) {
         let idx = i as usize;
         let (bounds, depth) = (self.arena.nodes[idx].bounds, self.arena.nodes[idx].depth);
         let n = refs.len();
-        // Distribute the references (with their directions, for the children's bounds).
-        let mut left: Vec<(RayKey, Vec3)> = Vec::new();
-        let mut right: Vec<(RayKey, Vec3)> = Vec::new();
+        // Distribute the references.
+        let mut left: Vec<LeafRay> = Vec::new();
+        let mut right: Vec<LeafRay> = Vec::new();
         let boxes = match plan {
             Plan::Spatial {
                 axis, pos, nl, nr, ..
@@ -279,23 +268,23 @@ impl RayMap {
                 let (pl, pr) = (self.padded(&bl), self.padded(&br));
                 left.reserve_exact(nl);
                 right.reserve_exact(nr);
-                for (&k, s) in refs.iter().zip(segs) {
-                    if s.overlaps(&pl) {
-                        left.push((k, s.d));
+                for r in &refs {
+                    if r.seg.overlaps(&pl) {
+                        left.push(*r);
                     }
-                    if s.overlaps(&pr) {
-                        right.push((k, s.d));
+                    if r.seg.overlaps(&pr) {
+                        right.push(*r);
                     }
                 }
                 self.stats.spatial_splits += 1;
                 (bl, br)
             }
             Plan::Directional { axis } => {
-                for (&k, s) in refs.iter().zip(segs) {
-                    if s.d[axis] < 0.0 {
-                        left.push((k, s.d));
+                for r in &refs {
+                    if r.seg.d[axis] < 0.0 {
+                        left.push(*r);
                     } else {
-                        right.push((k, s.d));
+                        right.push(*r);
                     }
                 }
                 self.stats.directional_splits += 1;
@@ -306,15 +295,9 @@ impl RayMap {
         // Allocate the pair and turn the leaf into an interior node.
         let c = self.arena.alloc_pair();
         let epoch = self.epoch;
-        let make = |b, side: Vec<(RayKey, Vec3)>| {
-            let dirs = dir_bounds(side.iter().map(|p| p.1));
-            Node::leaf(
-                b,
-                dirs,
-                side.into_iter().map(|p| p.0).collect(),
-                depth + 1,
-                epoch,
-            )
+        let make = |b, side: Vec<LeafRay>| {
+            let dirs = dir_bounds(side.iter().map(|r| r.seg.d));
+            Node::leaf(b, dirs, side, depth + 1, epoch)
         };
         self.arena.nodes[c as usize] = make(boxes.0, left);
         self.arena.nodes[c as usize + 1] = make(boxes.1, right);
@@ -342,11 +325,11 @@ fn geometry_padded(pad: f32, b: &Aabb) -> Aabb {
 }
 
 /// The most balanced sign split of the directions, or `None` if every axis is one-signed.
-fn plan_directional(segs: &[Seg]) -> Option<Plan> {
+fn plan_directional(segs: &[LeafRay]) -> Option<Plan> {
     let n = segs.len();
     let mut best: Option<(usize, usize)> = None;
     for axis in 0..3 {
-        let neg = segs.iter().filter(|s| s.d[axis] < 0.0).count();
+        let neg = segs.iter().filter(|r| r.seg.d[axis] < 0.0).count();
         let balance = neg.min(n - neg);
         if balance > 0 && best.is_none_or(|(_, b)| balance > b) {
             best = Some((axis, balance));
@@ -359,7 +342,7 @@ fn plan_directional(segs: &[Seg]) -> Option<Plan> {
 mod tests {
     use super::*;
     use crate::color::Rgb;
-    use crate::math::Aabb;
+    use crate::math::{Aabb, Vec3};
     use crate::paths::StoredRay;
     use crate::raymap::RayMapSettings;
 

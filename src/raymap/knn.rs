@@ -31,7 +31,7 @@ use std::collections::BinaryHeap;
 use slotmap::Key;
 
 use super::build::{Access, Frozen, Lazy};
-use super::geometry::{box_distance, dot3, plane_meets_box};
+use super::geometry::{Seg, box_distance, dot3, plane_meets_box};
 use super::node::NodeKind;
 use super::scratch::{QueryScratch, QueryStats};
 use super::{Neighbor, RayMap};
@@ -353,12 +353,7 @@ impl RayMap {
         if q.front_side && dot3(ray.dir, q.normal) >= 0.0 {
             return None;
         }
-        let s = self.seg(ray)?;
-        match q.metric {
-            Metric::TangentPlane => s.plane_distance(q.point, q.normal),
-            Metric::Segment => Some(s.segment_distance(q.point)),
-            Metric::Line => s.line_distance(q.point),
-        }
+        knn_score_seg(&self.seg(ray)?, q)
     }
 
     /// A lower bound of the metric over node `i`, or `None` when no counted ray can have
@@ -373,6 +368,19 @@ impl RayMap {
             return None;
         }
         Some(box_distance(q.point, &b))
+    }
+}
+
+/// The metric distance of the indexed segment `s` of a ray for `q`, if the ray counts.
+#[inline(always)]
+fn knn_score_seg(s: &Seg, q: &KnnQuery) -> Option<f32> {
+    if q.front_side && dot3(s.d, q.normal) >= 0.0 {
+        return None;
+    }
+    match q.metric {
+        Metric::TangentPlane => s.plane_distance(q.point, q.normal),
+        Metric::Segment => Some(s.segment_distance(q.point)),
+        Metric::Line => s.line_distance(q.point),
     }
 }
 
@@ -441,19 +449,21 @@ fn knn_search<A: Access>(
         let n = &map.arena.nodes[node as usize];
         match &n.kind {
             NodeKind::Leaf { refs, .. } => {
-                for &key in refs {
-                    base.stats.rays_tested += 1;
-                    if base.seen(key) {
-                        continue;
-                    }
-                    let Some(ray) = store.ray(key) else {
+                // Score the copies; only a ray that would enter the answer is checked for
+                // duplicates and against the store (stale keys).
+                base.stats.rays_tested += refs.len() as u32;
+                let mut bound = best.bound();
+                for r in refs {
+                    let Some(d) = knn_score_seg(&r.seg, q) else {
                         continue;
                     };
-                    base.mark(key);
-                    base.stats.rays_scored += 1;
-                    if let Some(d) = map.knn_score(ray, q) {
-                        best.offer(Cand::new(d, key));
+                    if d > bound || base.seen(r.key) || store.ray(r.key).is_none() {
+                        continue;
                     }
+                    base.mark(r.key);
+                    base.stats.rays_scored += 1;
+                    best.offer(Cand::new(d, r.key));
+                    bound = best.bound();
                 }
             }
             NodeKind::Spatial { children, .. } | NodeKind::Directional { children, .. } => {

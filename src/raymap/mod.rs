@@ -38,6 +38,7 @@ mod budget;
 mod build;
 pub(crate) mod geometry;
 pub(crate) mod knn;
+mod leaf_ray;
 mod node;
 mod range;
 mod scratch;
@@ -140,7 +141,6 @@ pub struct RayMap {
     epoch: u32,
     exhausted_epoch: Option<u32>,
     stats: MapStats,
-    split_segs: Vec<Seg>,
     split_vals: Vec<f32>,
 }
 
@@ -163,15 +163,14 @@ impl RayMap {
             epoch: 0,
             exhausted_epoch: None,
             stats: MapStats::default(),
-            split_segs: Vec::new(),
             split_vals: Vec::new(),
         };
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());
         let mut dirs = Vec::with_capacity(store.ray_count());
         for (key, ray) in store.rays() {
-            if map.seg(ray).is_some() {
-                refs.push(key);
+            if let Some(seg) = map.seg(ray) {
+                refs.push(leaf_ray::LeafRay { seg, key });
                 dirs.push(ray.dir);
             }
         }

@@ -4,16 +4,17 @@
 //! a pair at `children` and `children + 1` (left, right). Freed pairs go to a free list and
 //! are reused before the arena grows.
 
+use super::leaf_ray::LeafRay;
 use crate::math::{Aabb, Vec3};
-use crate::paths::RayKey;
 
 /// What a node is.
 #[derive(Clone, Debug, Default)]
 pub(crate) enum NodeKind {
     /// A leaf holding references to every ray whose indexed segment meets its (padded) box.
     Leaf {
-        /// Referenced rays (no duplicates; stale keys allowed until the next split).
-        refs: Vec<RayKey>,
+        /// Referenced rays with their segments (no duplicate keys; stale keys allowed until
+        /// the next split).
+        refs: Vec<LeafRay>,
         /// A split was tried and refused (no plane separates the rays); cleared whenever
         /// the references change.
         settled: bool,
@@ -76,7 +77,7 @@ impl Node {
     pub fn leaf(
         bounds: Aabb,
         dir: (Vec3, Vec3),
-        refs: Vec<RayKey>,
+        refs: Vec<LeafRay>,
         depth: u32,
         epoch: u32,
     ) -> Self {

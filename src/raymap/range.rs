@@ -3,14 +3,15 @@
 //! A depth-first traversal prunes a node when its padded box cannot hold a point of the
 //! domain (box distance > r, the plane misses the box, the box is behind the half-ball) or,
 //! for front-side queries, when its direction bounds hold no `d·n < 0`. Rays met in
-//! several leaves are tested once (per-query stamps). Box queries live in `box_query.rs`.
+//! several leaves are reported once (per-query stamps, consulted only for rays in the
+//! domain). Box queries live in `box_query.rs`.
 
 use super::build::{Access, Frozen, Lazy};
-use super::geometry::{box_behind, box_distance, dot3, plane_meets_box};
+use super::geometry::{Seg, box_behind, box_distance, dot3, plane_meets_box};
 use super::scratch::QueryScratch;
 use super::{Neighbor, RayMap};
 use crate::math::{Aabb, Vec3};
-use crate::paths::{PathStore, RayKey, StoredRay};
+use crate::paths::{PathStore, RayKey};
 
 /// The region of a range query. Points and radii in metres, normals unit length.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -152,24 +153,21 @@ impl RayMap {
             Domain::Box { aabb } => b.overlaps(&aabb),
         }
     }
+}
 
-    /// The distance of `ray` if it is in the domain.
-    #[inline]
-    pub(crate) fn range_score(&self, ray: &StoredRay, q: &RangeQuery) -> Option<f32> {
-        if let Some(n) = q.front_normal()
-            && dot3(ray.dir, n) >= 0.0
-        {
-            return None;
-        }
-        let s = self.seg(ray)?;
-        match q.domain {
-            Domain::Disc { x, n, r } => s.plane_distance(x, n).filter(|&d| d <= r),
-            Domain::Hemisphere { x, n, r } => {
-                s.meets_half_ball(x, n, r).then(|| s.segment_distance(x))
-            }
-            Domain::Sphere { x, r } => Some(s.segment_distance(x)).filter(|&d| d <= r),
-            Domain::Box { aabb } => s.overlaps(&aabb).then_some(0.0),
-        }
+/// The distance of the ray with indexed segment `s` if it is in the domain.
+#[inline(always)]
+fn range_score_seg(s: &Seg, q: &RangeQuery) -> Option<f32> {
+    if let Some(n) = q.front_normal()
+        && dot3(s.d, n) >= 0.0
+    {
+        return None;
+    }
+    match q.domain {
+        Domain::Disc { x, n, r } => s.plane_distance(x, n).filter(|&d| d <= r),
+        Domain::Hemisphere { x, n, r } => s.meets_half_ball(x, n, r).then(|| s.segment_distance(x)),
+        Domain::Sphere { x, r } => Some(s.segment_distance(x)).filter(|&d| d <= r),
+        Domain::Box { aabb } => s.overlaps(&aabb).then_some(0.0),
     }
 }
 
@@ -202,20 +200,18 @@ pub(crate) fn range_search<A: Access>(
         let super::node::NodeKind::Leaf { refs, .. } = &node.kind else {
             continue;
         };
-        // Test each live ray once.
-        for &key in refs {
-            scratch.stats.rays_tested += 1;
-            if scratch.seen(key) {
-                continue;
-            }
-            let Some(ray) = store.ray(key) else {
+        // Test the copies; report each live ray in the domain once.
+        scratch.stats.rays_tested += refs.len() as u32;
+        for r in refs {
+            let Some(distance) = range_score_seg(&r.seg, q) else {
                 continue;
             };
-            scratch.mark(key);
-            scratch.stats.rays_scored += 1;
-            if let Some(distance) = map.range_score(ray, q) {
-                emit(key, distance);
+            if scratch.seen(r.key) || store.ray(r.key).is_none() {
+                continue;
             }
+            scratch.mark(r.key);
+            scratch.stats.rays_scored += 1;
+            emit(r.key, distance);
         }
     }
 }

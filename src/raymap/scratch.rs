@@ -10,9 +10,10 @@ use crate::paths::RayKey;
 pub struct QueryStats {
     /// Nodes entered (interior and leaves).
     pub nodes_visited: u32,
-    /// Leaf references examined (including stale keys and duplicates).
+    /// Leaf references whose metric was evaluated (including stale keys and duplicates).
     pub rays_tested: u32,
-    /// Distinct live rays whose metric was evaluated (read from the store).
+    /// Distinct live rays that passed the metric test and were looked up in the store
+    /// (kNN: offered as candidates; range: reported).
     pub rays_scored: u32,
     /// Leaves split by this query (always 0 for frozen queries).
     pub splits: u32,

@@ -2,10 +2,12 @@
 //!
 //! Both walk the nodes the ray's indexed segment reaches with the same test the splits
 //! use (padded child boxes, the sign of the direction at directional nodes), so they meet
-//! exactly the leaves that reference the ray.
+//! exactly the leaves that reference the ray. An inserted reference carries the ray's
+//! segment copy, computed from the store like every other.
 
 use super::RayMap;
 use super::geometry::Seg;
+use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
 use crate::paths::{PathStore, RayKey, StoredRay};
 
@@ -26,8 +28,8 @@ impl RayMap {
         let mut added = 0;
         self.walk(&seg, |node_kind| {
             if let NodeKind::Leaf { refs, settled } = node_kind {
-                debug_assert!(!refs.contains(&key), "key inserted twice");
-                refs.push(key);
+                debug_assert!(!refs.iter().any(|r| r.key == key), "key inserted twice");
+                refs.push(LeafRay { seg, key });
                 *settled = false;
                 added += 1;
             }
@@ -50,7 +52,7 @@ impl RayMap {
         let mut removed = 0;
         self.walk_no_grow(&seg, |node_kind| {
             if let NodeKind::Leaf { refs, .. } = node_kind
-                && let Some(p) = refs.iter().position(|&k| k == key)
+                && let Some(p) = refs.iter().position(|r| r.key == key)
             {
                 refs.swap_remove(p);
                 removed += 1;

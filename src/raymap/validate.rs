@@ -18,7 +18,8 @@ impl RayMap {
     /// - leaves hold no duplicate key; every live referenced ray's indexed segment meets
     ///   the leaf's *padded* box and lies on the right side of every directional ancestor
     ///   (references to leaves that the segment meets only within the padding are allowed,
-    ///   and so are stale keys, which are dropped on the next split or collapse);
+    ///   and so are stale keys, which are dropped on the next split or collapse), and its
+    ///   segment copy equals the one computed from the store;
     /// - every live indexed ray of the store is referenced by every leaf whose (unpadded)
     ///   box its indexed segment meets, following directional nodes by its direction;
     /// - every node's direction bounds hold the directions of the live rays below it;
@@ -46,7 +47,7 @@ impl RayMap {
             match &node.kind {
                 NodeKind::Free => return Err(format!("free node {i} in the tree")),
                 NodeKind::Leaf { refs, .. } => {
-                    let mut sorted = refs.clone();
+                    let mut sorted: Vec<RayKey> = refs.iter().map(|r| r.key).collect();
                     sorted.sort_unstable();
                     if sorted.windows(2).any(|w| w[0] == w[1]) {
                         return Err(format!("leaf {i} holds a key twice"));
@@ -144,20 +145,29 @@ impl RayMap {
         Ok((l, r))
     }
 
-    /// Every live reference meets its leaf's padded box and the directional routing.
+    /// Every live reference meets its leaf's padded box and the directional routing, and
+    /// its segment copy equals the segment computed from the store.
     fn check_leaf_references(
         &self,
         store: &PathStore,
         leaves: &[(u32, Vec<RayKey>)],
     ) -> Result<(), String> {
         let routes = self.leaf_routes();
-        for (leaf, refs) in leaves {
+        for (leaf, _) in leaves {
+            let NodeKind::Leaf { refs, .. } = &self.arena.nodes[*leaf as usize].kind else {
+                continue;
+            };
             let pb = self.padded(&self.arena.nodes[*leaf as usize].bounds);
-            for &k in refs {
-                let Some(ray) = store.ray(k) else { continue };
+            for r in refs {
+                let Some(ray) = store.ray(r.key) else {
+                    continue;
+                };
                 let Some(seg) = self.seg(ray) else {
                     return Err(format!("leaf {leaf} references a ray outside the root box"));
                 };
+                if seg != r.seg {
+                    return Err(format!("leaf {leaf}: the copy of {:?} differs", r.key));
+                }
                 if !seg.overlaps(&pb) {
                     return Err(format!("leaf {leaf} references a ray that misses its box"));
                 }
@@ -263,7 +273,7 @@ impl RayMap {
             let node = &self.arena.nodes[i as usize];
             let b = match &node.kind {
                 NodeKind::Leaf { refs, .. } => {
-                    dir_bounds(refs.iter().filter_map(|&k| store.ray(k)).map(|r| r.dir))
+                    dir_bounds(refs.iter().filter_map(|r| store.ray(r.key)).map(|r| r.dir))
                 }
                 _ => match node.children() {
                     Some(c) => {
@@ -330,6 +340,22 @@ mod tests {
         }
         m.ref_total -= 1;
         assert!(m.validate(&store).is_err());
+    }
+
+    #[test]
+    fn a_stale_segment_copy_is_reported() {
+        let (store, mut m) = map();
+        let leaf = m
+            .arena
+            .nodes
+            .iter_mut()
+            .find(|n| matches!(&n.kind, NodeKind::Leaf { refs, .. } if !refs.is_empty()));
+        if let Some(n) = leaf
+            && let NodeKind::Leaf { refs, .. } = &mut n.kind
+        {
+            refs[0].seg.t1 *= 0.5;
+        }
+        assert!(m.validate(&store).unwrap_err().contains("copy"));
     }
 
     #[test]
