@@ -20,8 +20,8 @@ use super::options::SharedOptions;
 pub enum BenchCommand {
     /// One coherent kNN query per pixel (at the camera's first diffuse hits, tile order)
     /// through the ray map, the photon map and the ray cache, in the same process. Each
-    /// structure runs the sequence twice: `first_pass_queries_per_s` includes the ray map's
-    /// lazy refinement, `queries_per_s` is the second (steady-state) pass.
+    /// structure runs the sequence `1 + repeat` times: `first_pass_queries_per_s` includes the ray map's
+    /// lazy refinement, `queries_per_s` is the median of the later (steady-state) passes.
     Queries(QueriesArgs),
 }
 
@@ -39,6 +39,11 @@ pub struct QueriesArgs {
     /// Skip the ray cache (it is one to two orders of magnitude slower).
     #[arg(long)]
     no_ray_cache: bool,
+    /// Timed passes per structure after the first; the passes of the structures are
+    /// interleaved (so load from other processes hits all alike) and the median is
+    /// reported.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -55,14 +60,29 @@ struct Measured {
     build_ms: f64,
     /// The first pass over the sequence (includes the ray map's lazy refinement).
     first_pass_s: f64,
-    /// A second pass over the same sequence (steady state).
-    query_s: f64,
+    /// Later passes over the same sequence (steady state), one per repetition.
+    pass_s: Vec<f64>,
     mean_radius: f64,
     full_answers: usize,
     memory_bytes: usize,
 }
 
-fn run_queries(
+impl Measured {
+    /// The median of the steady-state passes, seconds.
+    fn query_s(&self) -> f64 {
+        let mut v = self.pass_s.clone();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    }
+}
+
+/// The first pass of `search` over `queries`: timing and the answers' mean k-th radius.
+fn first_pass(
     search: &mut dyn NeighbourSearch,
     store: &raymap::paths::PathStore,
     queries: &[KnnQuery],
@@ -79,15 +99,10 @@ fn run_queries(
             full += 1;
         }
     }
-    let first_pass_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    for q in queries {
-        search.knn(store, q, &mut out);
-    }
     Measured {
         build_ms,
-        first_pass_s,
-        query_s: t.elapsed().as_secs_f64(),
+        first_pass_s: t.elapsed().as_secs_f64(),
+        pass_s: Vec::new(),
         mean_radius: if full > 0 {
             radius_sum / full as f64
         } else {
@@ -96,6 +111,22 @@ fn run_queries(
         full_answers: full,
         memory_bytes: search.memory_bytes(),
     }
+}
+
+/// One more timed pass of `search` over `queries`, recorded in `m`.
+fn timed_pass(
+    search: &mut dyn NeighbourSearch,
+    store: &raymap::paths::PathStore,
+    queries: &[KnnQuery],
+    m: &mut Measured,
+) {
+    let mut out: Vec<Neighbor> = Vec::new();
+    let t = Instant::now();
+    for q in queries {
+        search.knn(store, q, &mut out);
+    }
+    m.pass_s.push(t.elapsed().as_secs_f64());
+    m.memory_bytes = search.memory_bytes();
 }
 
 fn queries(a: QueriesArgs) -> anyhow::Result<()> {
@@ -110,6 +141,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     let metric = s.metric.metric();
     let verify = a.verify;
     let no_cache = a.no_ray_cache;
+    let repeat = a.repeat;
     let quiet = s.quiet;
 
     let report = s.with_pool(move || -> anyhow::Result<serde_json::Value> {
@@ -150,7 +182,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
             },
         );
         let mut ray_map = RayMapSearch::new(map);
-        let rm = run_queries(
+        let mut rm = first_pass(
             &mut ray_map,
             &store,
             &queries,
@@ -159,14 +191,14 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
 
         let t = Instant::now();
         let mut photon_map = PhotonMapSearch::build(&store, PhotonMapKind::default());
-        let pm = run_queries(
+        let mut pm = first_pass(
             &mut photon_map,
             &store,
             &queries,
             t.elapsed().as_secs_f64() * 1e3,
         );
 
-        let rc = (!no_cache).then(|| {
+        let mut rc = (!no_cache).then(|| {
             let t = Instant::now();
             let mut cache = RayCache::new(RayCacheSettings {
                 extension,
@@ -175,9 +207,19 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
                 ..RayCacheSettings::DEFAULT
             });
             let build_ms = t.elapsed().as_secs_f64() * 1e3;
-            let m = run_queries(&mut cache, &store, &queries, build_ms);
-            (m, cache.stats().hit_rate())
+            let m = first_pass(&mut cache, &store, &queries, build_ms);
+            (cache, m)
         });
+
+        // Steady-state passes, the structures taking turns.
+        for _ in 0..repeat {
+            timed_pass(&mut ray_map, &store, &queries, &mut rm);
+            timed_pass(&mut photon_map, &store, &queries, &mut pm);
+            if let Some((cache, m)) = &mut rc {
+                timed_pass(cache, &store, &queries, m);
+            }
+        }
+        let rc = rc.map(|(cache, m)| (m, cache.stats().hit_rate()));
 
         // Brute-force check of a sample of ray-map answers.
         let mut mismatches = 0usize;
@@ -198,9 +240,10 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
 
         let entry = |m: &Measured| {
             json!({
-                "queries_per_s": queries.len() as f64 / m.query_s,
+                "queries_per_s": queries.len() as f64 / m.query_s(),
                 "first_pass_queries_per_s": queries.len() as f64 / m.first_pass_s,
-                "us_per_query": m.query_s * 1e6 / queries.len().max(1) as f64,
+                "us_per_query": m.query_s() * 1e6 / queries.len().max(1) as f64,
+                "passes": m.pass_s.len(),
                 "mean_radius": m.mean_radius,
                 "full_answers": m.full_answers,
                 "build_ms": m.build_ms,
@@ -226,10 +269,10 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
             "height": height,
             "trace_ms": pstats.trace_ms,
             "structures": structures,
-            "time_ratio_raymap_over_photonmap": rm.query_s / pm.query_s,
+            "time_ratio_raymap_over_photonmap": rm.query_s() / pm.query_s(),
         });
         if let Some((m, _)) = &rc {
-            report["time_ratio_raycache_over_raymap"] = json!(m.query_s / rm.query_s);
+            report["time_ratio_raycache_over_raymap"] = json!(m.query_s() / rm.query_s());
         }
         if verify {
             report["verify"] = json!({ "checked": checked, "mismatches": mismatches });
