@@ -845,6 +845,7 @@ fn stale_keys_are_skipped() {
         map.insert(&store, key);
     }
     map.validate(&store).unwrap();
+    let mut scan = Vec::new();
     for i in 0..60 {
         let q = random_knn_query(&mut r, i);
         map.knn(&store, &q, &mut st, &mut out);
@@ -854,6 +855,8 @@ fn stale_keys_are_skipped() {
             q.k,
             &format!("stale {i}"),
         );
+        map.knn_brute_force(&store, &q, &mut scan);
+        assert_eq!(out, scan, "stale {i}: the scan of live rays");
     }
     map.validate(&store).unwrap();
 }

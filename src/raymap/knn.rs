@@ -32,6 +32,7 @@ use slotmap::Key;
 
 use super::build::{Access, Frozen, Lazy};
 use super::geometry::{Seg, box_distance, dot3, plane_meets_box};
+use super::key_set::KeySet;
 use super::node::NodeKind;
 use super::scratch::{QueryScratch, QueryStats};
 use super::{Neighbor, RayMap};
@@ -181,7 +182,7 @@ impl Ord for Queued {
     }
 }
 
-/// Reusable state of kNN queries: node queue, candidate storage, dedupe stamps and, for
+/// Reusable state of kNN queries: node queue, candidate storage, the set of offered keys and, for
 /// coherent queries, the previous answer. Once warmed up a query allocates nothing. One
 /// per thread (or per coherent query stream).
 #[derive(Clone, Debug, Default)]
@@ -191,6 +192,7 @@ pub struct KnnState {
     heap: BinaryHeap<Cand>,
     buf: Vec<Cand>,
     prev: Vec<RayKey>,
+    offered: KeySet,
 }
 
 impl KnnState {
@@ -385,6 +387,11 @@ fn knn_score_seg(s: &Seg, q: &KnnQuery) -> Option<f32> {
 }
 
 /// The best-first kNN traversal shared by every mode.
+///
+/// Candidates are scored on the leaves' segment copies, and the store is consulted for the
+/// final answer only: a stale key (a ray removed from the store but not from the map)
+/// taking part in the search can only make the answer contain it, so an answer free of
+/// stale keys is exact, and one holding any is recomputed checking every candidate.
 fn knn_search<A: Access>(
     acc: &mut A,
     store: &PathStore,
@@ -395,21 +402,45 @@ fn knn_search<A: Access>(
 ) {
     q.debug_check();
     out.clear();
+    if q.k == 0 {
+        state.base.begin();
+        state.prev.clear();
+        return;
+    }
+    knn_pass(acc, store, q, state, out, coherent, false);
+    if out.iter().any(|nb| store.ray(nb.key).is_none()) {
+        out.clear();
+        knn_pass(acc, store, q, state, out, coherent, true);
+    }
+    if coherent {
+        state.prev.clear();
+        state.prev.extend(out.iter().map(|nb| nb.key));
+    }
+}
+
+/// One best-first search into `out`; `check_store` rejects stale keys as they are met.
+fn knn_pass<A: Access>(
+    acc: &mut A,
+    store: &PathStore,
+    q: &KnnQuery,
+    state: &mut KnnState,
+    out: &mut Vec<Neighbor>,
+    coherent: bool,
+    check_store: bool,
+) {
     let KnnState {
         base,
         queue,
         heap,
         buf,
         prev,
+        offered,
     } = state;
     base.begin();
     queue.clear();
     heap.clear();
     buf.clear();
-    if q.k == 0 {
-        prev.clear();
-        return;
-    }
+    offered.clear();
     let mut best = Best {
         mode: acc.map().settings.candidate_set,
         k: q.k,
@@ -422,8 +453,8 @@ fn knn_search<A: Access>(
     if coherent {
         for &key in prev.iter() {
             if let Some(ray) = store.ray(key)
-                && base.first_visit(key)
                 && let Some(d) = acc.map().knn_score(ray, q)
+                && offered.insert(key)
             {
                 best.offer(Cand::new(d, key));
             }
@@ -449,18 +480,19 @@ fn knn_search<A: Access>(
         let n = &map.arena.nodes[node as usize];
         match &n.kind {
             NodeKind::Leaf { refs, .. } => {
-                // Score the copies; only a ray that would enter the answer is checked for
-                // duplicates and against the store (stale keys).
+                // Score the copies; only a ray that beats the k-th is checked for repeats.
                 base.stats.rays_tested += refs.len() as u32;
                 let mut bound = best.bound();
                 for r in refs {
                     let Some(d) = knn_score_seg(&r.seg, q) else {
                         continue;
                     };
-                    if d > bound || base.seen(r.key) || store.ray(r.key).is_none() {
+                    if d > bound
+                        || (check_store && store.ray(r.key).is_none())
+                        || !offered.insert(r.key)
+                    {
                         continue;
                     }
-                    base.mark(r.key);
                     base.stats.rays_scored += 1;
                     best.offer(Cand::new(d, r.key));
                     bound = best.bound();
@@ -480,10 +512,6 @@ fn knn_search<A: Access>(
         }
     }
     best.finish(out);
-    if coherent {
-        prev.clear();
-        prev.extend(out.iter().map(|nb| nb.key));
-    }
 }
 
 #[cfg(test)]

@@ -37,6 +37,7 @@ mod brute_force;
 mod budget;
 mod build;
 pub(crate) mod geometry;
+mod key_set;
 pub(crate) mod knn;
 mod leaf_ray;
 mod node;

@@ -1,5 +1,5 @@
-//! Reusable per-query state: the dedupe stamps of rays met in several leaves, the
-//! traversal stack and the per-query counters.
+//! Reusable per-query state of range queries: the dedupe stamps of rays met in several
+//! leaves, the traversal stack and the per-query counters.
 
 use slotmap::Key;
 
@@ -79,16 +79,6 @@ impl QueryScratch {
         self.stamps[slot] = tag;
     }
 
-    /// True the first time the current query meets the live ray `key`.
-    #[inline]
-    pub(crate) fn first_visit(&mut self, key: RayKey) -> bool {
-        if self.seen(key) {
-            return false;
-        }
-        self.mark(key);
-        true
-    }
-
     /// The stamp slot of `key` and the tag (query stamp, key version) stored there.
     #[inline]
     fn slot_tag(&self, key: RayKey) -> (usize, u64) {
@@ -105,19 +95,27 @@ mod tests {
     use super::*;
     use slotmap::KeyData;
 
+    fn first_visit(s: &mut QueryScratch, k: RayKey) -> bool {
+        if s.seen(k) {
+            return false;
+        }
+        s.mark(k);
+        true
+    }
+
     #[test]
     fn stamps_dedupe_within_a_query_and_reset_between() {
         let mut s = QueryScratch::new();
         let k = RayKey::from(KeyData::from_ffi((1 << 32) | 5));
         s.begin();
-        assert!(s.first_visit(k));
-        assert!(!s.first_visit(k));
+        assert!(first_visit(&mut s, k));
+        assert!(!first_visit(&mut s, k));
         s.begin();
-        assert!(s.first_visit(k));
+        assert!(first_visit(&mut s, k));
         // Wrap-around of the stamp clears the array.
         s.stamp = u32::MAX;
         s.begin();
-        assert!(s.first_visit(k));
-        assert!(!s.first_visit(k));
+        assert!(first_visit(&mut s, k));
+        assert!(!first_visit(&mut s, k));
     }
 }
