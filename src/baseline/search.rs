@@ -45,20 +45,22 @@ pub trait NeighbourSearch {
 pub struct RayMapSearch {
     /// The map (queries refine it lazily).
     pub map: RayMap,
-    /// Warm-start kNN queries from the previous answer ([`RayMap::knn_coherent`]); on by
-    /// default. Answers are the same either way.
+    /// Warm-start kNN queries from the previous answer ([`RayMap::knn_coherent`]); off by
+    /// default, because re-scoring the previous rays from the store costs more than the
+    /// warm bound saves (measured on `raymap bench queries`). Answers are the same either
+    /// way.
     pub coherent: bool,
     state: KnnState,
     scratch: QueryScratch,
 }
 
 impl RayMapSearch {
-    /// Wraps `map`, with coherent kNN queries.
+    /// Wraps `map`, with cold (not warm-started) kNN queries.
     #[must_use]
     pub fn new(map: RayMap) -> Self {
         RayMapSearch {
             map,
-            coherent: true,
+            coherent: false,
             state: KnnState::new(),
             scratch: QueryScratch::new(),
         }

@@ -18,10 +18,11 @@ use super::options::SharedOptions;
 /// `raymap bench …`: measurements printed as JSON.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
-    /// One coherent kNN query per pixel (at the camera's first diffuse hits, tile order)
-    /// through the ray map, the photon map and the ray cache, in the same process. Each
-    /// structure runs the sequence `1 + repeat` times: `first_pass_queries_per_s` includes the ray map's
-    /// lazy refinement, `queries_per_s` is the median of the later (steady-state) passes.
+    /// One kNN query per pixel (at the camera's first diffuse hits, tile order) through
+    /// the ray map, the photon map and the ray cache, in the same process. Each structure
+    /// runs the sequence `1 + repeat` times: `first_pass_queries_per_s` includes the ray
+    /// map's lazy refinement, `queries_per_s` is the median of the later (steady-state)
+    /// passes.
     Queries(QueriesArgs),
 }
 
