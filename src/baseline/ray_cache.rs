@@ -421,7 +421,7 @@ impl RayCache {
         }
         self.cands.sort_unstable();
         out.extend(self.cands.iter().map(|c| Neighbor {
-            key: c.key,
+            key: c.key(),
             distance: c.d,
         }));
     }

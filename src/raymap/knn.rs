@@ -121,14 +121,13 @@ impl KnnQuery {
 }
 
 /// A candidate: ordered by distance, then by key bits (a total order, so answers are
-/// unique).
+/// unique). 16 bytes, as the candidate heap moves them often.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Cand {
     /// Metric distance, metres.
     pub(crate) d: f32,
+    /// The ray's key bits.
     id: u64,
-    /// The ray.
-    pub(crate) key: RayKey,
 }
 
 impl Cand {
@@ -136,8 +135,13 @@ impl Cand {
         Cand {
             d,
             id: key.data().as_ffi(),
-            key,
         }
+    }
+
+    /// The ray.
+    #[inline]
+    pub(crate) fn key(&self) -> RayKey {
+        RayKey::from(slotmap::KeyData::from_ffi(self.id))
     }
 }
 
@@ -294,7 +298,7 @@ impl Best<'_> {
         }
         self.buf.sort_unstable();
         out.extend(self.buf.iter().map(|c| Neighbor {
-            key: c.key,
+            key: c.key(),
             distance: c.d,
         }));
     }
@@ -552,7 +556,7 @@ mod tests {
             .map(|(i, &d)| Cand::new(d, key(i as u64 + 1)))
             .collect();
         all.sort();
-        let expect: Vec<RayKey> = all[..7].iter().map(|c| c.key).collect();
+        let expect: Vec<RayKey> = all[..7].iter().map(|c| c.key()).collect();
         let got: Vec<RayKey> = answers[0].iter().map(|n| n.key).collect();
         assert_eq!(got, expect);
     }
