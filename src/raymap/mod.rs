@@ -59,7 +59,9 @@ use node::{Arena, Node, dir_bounds};
 /// Build and query settings of a [`RayMap`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RayMapSettings {
-    /// A leaf with more references than this is split when a query reaches it (default 32).
+    /// A leaf with more references than this is split when a query reaches it (default 64:
+    /// leaves scan their segment copies contiguously, so fewer, larger leaves beat a deeper
+    /// tree; 16 and 32 were slower on `raymap bench queries`, 128 about as fast).
     pub max_leaf_rays: usize,
     /// Leaves at this depth are never split (default 30).
     pub max_depth: u32,
@@ -80,24 +82,24 @@ pub struct RayMapSettings {
     /// a sign split costs ≈ 5/6 for front-side queries with axis-aligned normals).
     pub directional_split_cost: f32,
     /// Leaves holding at most this many references prefer a directional split (default
-    /// 64, twice `max_leaf_rays`), so the last level above the leaves culls by direction.
+    /// 128, twice `max_leaf_rays`), so the last level above the leaves culls by direction.
     pub directional_below_refs: usize,
     /// The kNN candidate set (default [`CandidateSet::Heap`]).
     pub candidate_set: CandidateSet,
 }
 
 impl RayMapSettings {
-    /// The defaults: 32 rays per leaf, depth 30, extent 1e-3, no budget, no extension,
+    /// The defaults: 64 rays per leaf, depth 30, extent 1e-3, no budget, no extension,
     /// directional splits on, max-heap candidates.
     pub const DEFAULT: RayMapSettings = RayMapSettings {
-        max_leaf_rays: 32,
+        max_leaf_rays: 64,
         max_depth: 30,
         min_extent_fraction: 1e-3,
         memory_budget_bytes: None,
         extension: 0.0,
         enable_directional_splits: true,
         directional_split_cost: 0.85,
-        directional_below_refs: 64,
+        directional_below_refs: 128,
         candidate_set: CandidateSet::Heap,
     };
 }
