@@ -20,8 +20,8 @@
 //!
 //! Policy (measured on 200k room rays with 32-ray leaves, front-side kNN k = 50 at floor
 //! points): a leaf holding at most `directional_below_refs` references (default 128 =
-//! 2 × 64) prefers the sign split, so the last level above the leaves culls by direction: −27 % references
-//! examined, ≈ −10 % time. Larger leaves split spatially unless the spatial split is poor:
+//! 2 × 64) prefers the sign split, so the last level above the leaves culls by direction:
+//! −27 % references examined, ≈ −10 % time. Larger leaves split spatially unless the spatial split is poor:
 //! its expected relative cost `(n_l·V_l + n_r·V_r)/(n·V)` for point queries (≈ ½ when it
 //! separates well, → 1 when long rays straddle the plane) exceeds
 //! `directional_split_cost` (default 0.85; a sign split costs ≈ 5/6 for front-side
