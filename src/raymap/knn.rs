@@ -390,6 +390,25 @@ fn knn_score_seg(s: &Seg, q: &KnnQuery) -> Option<f32> {
     }
 }
 
+/// Starts loading the first references of a queued leaf, which the search is likely to
+/// scan soon: leaf arrays are scattered over the heap and their first lines otherwise miss
+/// the cache when the scan begins.
+#[inline(always)]
+fn prefetch_leaf(kind: &NodeKind) {
+    #[cfg(target_arch = "x86_64")]
+    if let NodeKind::Leaf { refs, .. } = kind {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = refs.as_ptr().cast::<i8>();
+        // SAFETY: prefetching is a hint; it never faults, whatever the address.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(128));
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(192));
+        }
+    }
+}
+
 /// The best-first kNN traversal shared by every mode.
 ///
 /// Candidates are scored on the leaves' segment copies, and the store is consulted for the
@@ -508,6 +527,7 @@ fn knn_pass<A: Access>(
                     if let Some(lb) = map.knn_bound(c, q)
                         && lb <= bound
                     {
+                        prefetch_leaf(&map.arena.nodes[c as usize].kind);
                         queue.push(Queued { lb, node: c });
                     }
                 }
