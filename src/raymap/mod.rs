@@ -2,8 +2,9 @@
 //! ray-proximity queries (range queries over discs, half-balls, balls and boxes; k-nearest
 //! queries under the tangent-plane, segment and supporting-line metrics).
 //!
-//! The tree never sees scene types. It stores [`RayKey`]s and reads the rays from the
-//! `&PathStore` passed to every call, so the store must be the one the map indexes.
+//! The tree never sees scene types. Its leaves store [`RayKey`]s with a copy of each ray's
+//! indexed segment (see `leaf_ray.rs`) and check keys against the `&PathStore` passed to
+//! every call, so the store must be the one the map indexes.
 //!
 //! # What is indexed
 //! Ray `o + t·d` (unit `d`, metres) is indexed over its *indexed interval*: `[0, length +
