@@ -20,6 +20,9 @@ pub struct SceneAccel {
     meshes: Vec<MeshBvh>,
     instances: Vec<TopInstance>,
     top: Bvh2,
+    /// Build settings of the mesh BVHs, reused for meshes added later so that they get the
+    /// same tree (and so the same hits at shared edges) as in a fresh build.
+    params: BvhBuildParams,
 }
 
 impl std::fmt::Debug for SceneAccel {
@@ -71,7 +74,40 @@ impl SceneAccel {
             meshes,
             instances,
             top,
+            params,
         }
+    }
+
+    /// Number of meshes.
+    #[must_use]
+    pub fn mesh_count(&self) -> usize {
+        self.meshes.len()
+    }
+
+    /// Adds the BVH of a mesh (object-space positions in metres and triangles), built with
+    /// the settings of the existing meshes; returns its mesh index.
+    pub fn push_mesh(&mut self, positions: &[Vec3], triangles: &[[u32; 3]]) -> u32 {
+        self.meshes
+            .push(MeshBvh::new(positions, triangles, self.params));
+        (self.meshes.len() - 1) as u32
+    }
+
+    /// Replaces every instance by `instances` ((mesh index, `world_from_object`) in
+    /// instance order) and rebuilds the top level — the tree a fresh [`SceneAccel::new`]
+    /// over the same meshes and instances would have. The mesh BVHs are kept.
+    pub fn set_instances(&mut self, instances: impl IntoIterator<Item = (u32, Affine3A)>) {
+        self.instances = instances
+            .into_iter()
+            .map(|(mesh, world_from_object)| TopInstance {
+                mesh,
+                object_from_world: world_from_object.inverse(),
+                world_from_object,
+                world_bounds: self.meshes[mesh as usize]
+                    .bounds()
+                    .transformed(&world_from_object),
+            })
+            .collect();
+        self.top = build_top(&self.instances);
     }
 
     /// Number of instances.
@@ -84,6 +120,18 @@ impl SceneAccel {
     #[must_use]
     pub fn instance_bounds(&self, i: usize) -> Aabb {
         self.instances[i].world_bounds
+    }
+
+    /// Object space → world space of instance `i`.
+    #[must_use]
+    pub fn instance_transform(&self, i: usize) -> Affine3A {
+        self.instances[i].world_from_object
+    }
+
+    /// Mesh index of instance `i`.
+    #[must_use]
+    pub fn instance_mesh(&self, i: usize) -> u32 {
+        self.instances[i].mesh
     }
 
     /// Moves instance `i` to `world_from_object`. Only the instance's leaf of the top
@@ -99,40 +147,58 @@ impl SceneAccel {
         self.top.move_primitive(b, i as u32);
     }
 
-    /// The closest hit of `ray` (unit direction) with `t` in (0, `ray.t_max`].
+    /// The closest hit of `ray` (unit direction) with `t` in (0, `ray.t_max`).
+    ///
+    /// Among instances hit at the same `t` the lowest instance index wins, so the answer
+    /// is a function of the instances alone, not of the top level's shape (which depends
+    /// on the order instances were moved in): each instance's own closest hit is exactly
+    /// [`SceneAccel::intersect_instance`]'s, and the winner is the smallest
+    /// `(t, instance)`.
     #[must_use]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         if self.instances.is_empty() {
             return None;
         }
-        let top_ray = obvhs::ray::Ray::new(
-            ray.origin.into(),
-            positive_zeros(ray.dir.into()),
-            0.0,
-            ray.t_max,
-        );
+        let top_ray = top_ray(ray);
         let mut top_hit = RayHit::none();
         let mut best: Option<Hit> = None;
         self.top.ray_traverse(top_ray, &mut top_hit, |r, slot| {
             let i = self.top.primitive_indices[slot];
-            let inst = &self.instances[i as usize];
-            let o = inst.object_from_world.transform_point3a(r.origin);
-            let d = inst.object_from_world.transform_vector3a(r.direction);
-            match self.meshes[inst.mesh as usize].intersect(o, d, r.tmax) {
-                Some((t, triangle, b1, b2)) => {
-                    best = Some(Hit {
-                        t,
-                        instance: i,
-                        triangle,
-                        b1,
-                        b2,
-                    });
-                    t
-                }
-                None => f32::INFINITY,
+            // The mesh search admits hits a little beyond the best so far: an instance
+            // that ties with it (or rounds onto it) must be seen to break the tie by index.
+            let bound = best.map_or(ray.t_max, |b| tie_bound(b.t).min(ray.t_max));
+            if let Some(h) = self.instance_hit(i, r, bound)
+                && best.is_none_or(|b| (h.t, h.instance) < (b.t, b.instance))
+            {
+                best = Some(h);
             }
+            // The top level prunes boxes entered beyond what it gets back; keep the margin.
+            best.map_or(f32::INFINITY, |b| tie_bound(b.t))
         });
         best
+    }
+
+    /// The closest hit of `ray` (unit direction, `t` in (0, `ray.t_max`)) with instance `i`
+    /// alone, bit for bit the hit [`SceneAccel::intersect`] weighs for that instance.
+    #[must_use]
+    pub fn intersect_instance(&self, i: usize, ray: &Ray) -> Option<Hit> {
+        self.instance_hit(i as u32, &top_ray(ray), ray.t_max)
+    }
+
+    /// Instance `i`'s closest hit along the top-level ray `r` below `bound`.
+    fn instance_hit(&self, i: u32, r: &obvhs::ray::Ray, bound: f32) -> Option<Hit> {
+        let inst = &self.instances[i as usize];
+        let o = inst.object_from_world.transform_point3a(r.origin);
+        let d = inst.object_from_world.transform_vector3a(r.direction);
+        self.meshes[inst.mesh as usize]
+            .intersect(o, d, bound)
+            .map(|(t, triangle, b1, b2)| Hit {
+                t,
+                instance: i,
+                triangle,
+                b1,
+                b2,
+            })
     }
 
     /// True when anything lies on `ray` with `t` in (0, `ray.t_max`) — a shadow ray.
@@ -141,13 +207,7 @@ impl SceneAccel {
         if self.instances.is_empty() {
             return false;
         }
-        let top_ray = obvhs::ray::Ray::new(
-            ray.origin.into(),
-            positive_zeros(ray.dir.into()),
-            0.0,
-            ray.t_max,
-        );
-        !self.top.ray_traverse_miss(top_ray, |r, slot| {
+        !self.top.ray_traverse_miss(top_ray(ray), |r, slot| {
             let inst = &self.instances[self.top.primitive_indices[slot] as usize];
             let o = inst.object_from_world.transform_point3a(r.origin);
             let d = inst.object_from_world.transform_vector3a(r.direction);
@@ -195,6 +255,24 @@ impl SceneAccel {
     }
 }
 
+/// The world ray as the top level traverses it (−0.0 direction components made +0.0).
+fn top_ray(ray: &Ray) -> obvhs::ray::Ray {
+    obvhs::ray::Ray::new(
+        ray.origin.into(),
+        positive_zeros(ray.dir.into()),
+        0.0,
+        ray.t_max,
+    )
+}
+
+/// A bound just above `t` (metres): wide enough that a mesh search bounded by it still
+/// reports a hit at `t` itself through the rounding of its traversal offset (≈ 4e-4 m
+/// scaled by the instance's scale; the margin covers scales up to ~10³), narrow enough to
+/// keep the pruning.
+fn tie_bound(t: f32) -> f32 {
+    t + (t.abs() + 1.0) * 1e-6
+}
+
 /// The top-level box of an instance; flat boxes (planes) get a small thickness so the box
 /// tests of the top level stay robust.
 fn top_box(inst: &TopInstance) -> obvhs::aabb::Aabb {
@@ -212,4 +290,71 @@ fn build_top(instances: &[TopInstance]) -> Bvh2 {
     let mut params = BvhBuildParams::fast_build();
     params.max_prims_per_leaf = 1;
     obvhs::bvh2::builder::build_bvh2(&boxes, params, &mut Default::default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::{CounterRng, Domain};
+
+    /// Two coincident unit quads in the plane y = 0, as instances 1 and 2 of four (the
+    /// others are small boxes elsewhere, so the top level has some shape).
+    fn coincident() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let p = vec![
+            Vec3::new(-1.0, 0.0, -1.0),
+            Vec3::new(-1.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, -1.0),
+        ];
+        (p, vec![[0, 1, 2], [0, 2, 3]])
+    }
+
+    #[test]
+    fn ties_go_to_the_lowest_instance_whatever_the_tree() {
+        let (p, t) = coincident();
+        let far = |x: f32| Affine3A::from_translation(Vec3::new(x, 5.0, 0.0));
+        let xfs = [far(-4.0), Affine3A::IDENTITY, Affine3A::IDENTITY, far(4.0)];
+        let fresh = SceneAccel::new([(p.as_slice(), t.as_slice())], xfs.map(|x| (0, x)));
+        // Move the instances about and back: the top level's shape changes, the hits must
+        // not.
+        let mut moved = fresh.clone();
+        for (i, x) in [(2, far(9.0)), (1, far(-9.0)), (0, far(1.0)), (3, far(-1.0))] {
+            moved.set_instance_transform(i, x);
+        }
+        for (i, x) in [(3, xfs[3]), (1, xfs[1]), (0, xfs[0]), (2, xfs[2])] {
+            moved.set_instance_transform(i, x);
+        }
+        moved.validate();
+        let mut rng = CounterRng::new(Domain::Misc, 3, 0, 0);
+        for _ in 0..2000 {
+            let o = Vec3::new(rng.next_f32() * 2.0 - 1.0, 1.0, rng.next_f32() * 2.0 - 1.0);
+            let d = Vec3::new(rng.next_f32() - 0.5, -1.0, rng.next_f32() - 0.5).normalize();
+            let ray = Ray::new(o, d);
+            let (a, b) = (fresh.intersect(&ray), moved.intersect(&ray));
+            assert_eq!(a, b);
+            if let Some(h) = a {
+                assert_eq!(h.instance, 1, "the tie goes to the lower index");
+                assert_eq!(Some(h), fresh.intersect_instance(1, &ray));
+            }
+        }
+    }
+
+    #[test]
+    fn rebuilt_instances_match_a_fresh_build() {
+        let (p, t) = coincident();
+        let xf = Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0));
+        let mut a = SceneAccel::new([(p.as_slice(), t.as_slice())], [(0, Affine3A::IDENTITY)]);
+        let m = a.push_mesh(&p, &t);
+        a.set_instances([(0, Affine3A::IDENTITY), (m, xf)]);
+        let b = SceneAccel::new(
+            [(p.as_slice(), t.as_slice()), (p.as_slice(), t.as_slice())],
+            [(0, Affine3A::IDENTITY), (1, xf)],
+        );
+        assert_eq!((a.mesh_count(), a.instance_count()), (2, 2));
+        let ray = Ray::new(Vec3::new(0.1, 2.0, 0.2), Vec3::NEG_Y);
+        assert_eq!(a.intersect(&ray), b.intersect(&ray));
+        assert_eq!(a.intersect(&ray).map(|h| h.instance), Some(1));
+        assert_eq!(a.instance_transform(1), xf);
+        assert_eq!(a.instance_mesh(1), 1);
+    }
 }
