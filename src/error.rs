@@ -53,6 +53,10 @@ pub enum Error {
     /// An image could not be read or written.
     #[error(transparent)]
     Image(#[from] crate::image::ImageError),
+    /// An edit of a live scene was refused (unknown object, non-finite or singular
+    /// transform, out-of-range material or light values); the scene is unchanged.
+    #[error("invalid edit: {0}")]
+    InvalidEdit(String),
     /// A render or scene setting is out of range.
     #[error("invalid setting: {0}")]
     InvalidSetting(String),

@@ -111,6 +111,17 @@ impl PathStore {
         keys
     }
 
+    /// Replaces every ray's `end_instance` `e` by `new_index(e)` (escaped rays keep
+    /// [`StoredRay::ESCAPED`]); for renumbering after an instance was removed. Geometry is
+    /// untouched, so indexes over the rays stay valid.
+    pub fn remap_end_instances(&mut self, new_index: impl Fn(u32) -> u32) {
+        for (_, r) in self.rays.iter_mut() {
+            if r.end_instance != StoredRay::ESCAPED {
+                r.end_instance = new_index(r.end_instance);
+            }
+        }
+    }
+
     /// Sets the light of path `i`.
     pub fn set_light(&mut self, i: u32, light: u32) {
         self.paths[i as usize].light = light;
@@ -173,6 +184,17 @@ mod tests {
         );
         assert_eq!(s.ray_count(), 2);
         assert!(std::mem::size_of::<StoredRay>() <= 56);
+        let mut escaped = ray(6.0);
+        escaped.end_instance = StoredRay::ESCAPED;
+        s.append_rays(p, [escaped]);
+        s.remap_end_instances(|e| e + 7);
+        let ends: Vec<u32> = s
+            .path(p)
+            .rays
+            .iter()
+            .map(|&k| s.ray(k).unwrap().end_instance)
+            .collect();
+        assert_eq!(ends, vec![7, 7, StoredRay::ESCAPED]);
     }
 
     #[test]

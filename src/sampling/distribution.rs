@@ -1,6 +1,6 @@
 /// A discrete distribution over `0..n` proportional to non-negative weights, sampled by
 /// binary search over the cumulative sums.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Distribution1D {
     cdf: Vec<f64>,
     total: f64,
