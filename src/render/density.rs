@@ -187,19 +187,33 @@ impl DensityMaps {
         render: &RenderSettings,
     ) -> Self {
         let t = Instant::now();
-        let (store, pstats) = trace_photons_with_stats(scene, &settings.photons);
+        let (store, _) = trace_photons_with_stats(scene, &settings.photons);
         let photon_s = t.elapsed().as_secs_f64();
+        let mut maps = Self::from_store(scene, &store, settings, camera, render);
+        maps.stats.photon_s = photon_s;
+        maps
+    }
+
+    /// Builds the indirect and caustic maps from the rays of `store` (traced in `scene`;
+    /// `settings.photons` is not used), copying the rays each map gathers, and refines them
+    /// along the visible points of `camera`'s pixel centres.
+    #[must_use]
+    pub fn from_store(
+        scene: &PreparedScene,
+        store: &PathStore,
+        settings: &DensitySettings,
+        camera: &Camera,
+        render: &RenderSettings,
+    ) -> Self {
         let t = Instant::now();
         let bounds = RayMap::root_box_for(scene.scene.bounds(), settings.extension);
         let global = store.subset(|r| r.bounce >= 1 && !is_caustic(r));
         let caustic = store.subset(is_caustic);
-        drop(store);
         let mut maps = DensityMaps {
             stats: DensityStats {
-                paths: pstats.paths as usize,
+                paths: store.path_count(),
                 global_rays: global.ray_count(),
                 caustic_rays: caustic.ray_count(),
-                photon_s,
                 ..Default::default()
             },
             global: DensityMap::new(global, settings, bounds, settings.k),
