@@ -21,6 +21,8 @@
 pub mod accel;
 pub mod baseline;
 pub mod color;
+pub mod dynamic;
+pub mod engine;
 pub mod error;
 pub mod estimate;
 pub mod image;
@@ -33,4 +35,5 @@ pub mod render;
 pub mod sampling;
 pub mod scene;
 
+pub use engine::{Engine, EngineSettings};
 pub use error::{Error, Result};

@@ -1,0 +1,197 @@
+//! One incremental update: accelerator, search, exact tests, reshooting, ray-map patch.
+
+use std::collections::HashSet;
+use std::time::Instant;
+
+use crate::dynamic::changes::SceneChanges;
+use crate::dynamic::emission::{EmissionInputs, emission_check};
+use crate::dynamic::reshoot::reshoot;
+use crate::dynamic::search::{
+    Cuts, brute_force, candidates, cut_at, exact_test, material_test, swept_box,
+};
+use crate::dynamic::stats::{CrossCheck, UpdateStats};
+use crate::paths::PathStore;
+use crate::photon::PhotonSettings;
+use crate::raymap::{QueryScratch, RayMap};
+use crate::render::PreparedScene;
+use crate::scene::LightSet;
+
+/// Milliseconds since `t`.
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// The state an update works on: the prepared scene (its `scene` already edited, its
+/// accelerator and light set still those the store was traced with), the store and its
+/// ray map.
+pub struct UpdateTarget<'a> {
+    /// The scene; `accel` and `lights` are brought up to date by the update.
+    pub prepared: &'a mut PreparedScene,
+    /// The photon paths, traced in the scene before the edits.
+    pub store: &'a mut PathStore,
+    /// The ray map over `store`.
+    pub map: &'a mut RayMap,
+    /// Query memory for the box queries.
+    pub scratch: &'a mut QueryScratch,
+}
+
+/// Brings `target` up to date with `changes` (see the module docs for the algorithm and
+/// its guarantee). `cross_check` also applies the exact test to every stored ray and
+/// reports what the search missed.
+pub fn update(
+    target: UpdateTarget<'_>,
+    changes: &SceneChanges,
+    settings: &PhotonSettings,
+    cross_check: bool,
+) -> UpdateStats {
+    let start = Instant::now();
+    let UpdateTarget {
+        prepared,
+        store,
+        map,
+        scratch,
+    } = target;
+    let mut stats = UpdateStats {
+        objects_changed: changes.objects.len() as u32,
+        materials_changed: changes.materials.len() as u32,
+        lights_changed: changes.lights.len() as u32,
+        ..Default::default()
+    };
+    if changes.is_empty() {
+        stats.cross_check = cross_check.then(CrossCheck::default);
+        stats.total_ms = ms(start);
+        return stats;
+    }
+
+    // Accelerator and light set of the edited scene.
+    let t = Instant::now();
+    if changes.instances_changed {
+        for m in prepared.accel.mesh_count()..prepared.scene.meshes.len() {
+            let mesh = &prepared.scene.meshes[m];
+            prepared.accel.push_mesh(&mesh.positions, &mesh.triangles);
+        }
+        prepared.accel.set_instances(
+            prepared
+                .scene
+                .instances
+                .iter()
+                .map(|i| (i.mesh, i.world_from_object)),
+        );
+    } else {
+        for new in changes.objects.iter().filter_map(|c| c.new) {
+            let xf = prepared.scene.instances[new as usize].world_from_object;
+            prepared.accel.set_instance_transform(new as usize, xf);
+        }
+    }
+    let old_lights = std::mem::replace(&mut prepared.lights, LightSet::new(&prepared.scene));
+    stats.accel_ms = ms(t);
+
+    // Candidate rays of every changed object: swept-box query, or a scan off the map.
+    let t = Instant::now();
+    let root = map.bounds();
+    let found: Vec<_> = changes
+        .objects
+        .iter()
+        .map(|c| {
+            let swept = swept_box(c, &prepared.accel, &root);
+            candidates(map, store, swept, scratch)
+        })
+        .collect();
+    stats.candidates = found.iter().map(|c| c.keys.len() as u64).sum();
+    stats.scan_fallbacks = found.iter().filter(|c| c.scanned).count() as u32;
+    stats.search_ms = ms(t);
+
+    // Exact tests: geometry, then materials, then emission.
+    let t = Instant::now();
+    let mut cuts = Cuts::new();
+    for (c, f) in changes.objects.iter().zip(&found) {
+        let hits = exact_test(store, &f.keys, c, &prepared.accel);
+        stats.affected_rays += hits.len() as u64;
+        for (path, bounce) in hits {
+            cut_at(&mut cuts, path, bounce);
+        }
+    }
+    if cross_check {
+        let mut check = CrossCheck::default();
+        for (c, f) in changes.objects.iter().zip(&found) {
+            let searched: HashSet<_> = f.keys.iter().copied().collect();
+            let all = brute_force(store, c, &prepared.accel);
+            check.affected_rays += all.len() as u64;
+            check.missed_rays += all.iter().filter(|k| !searched.contains(k)).count() as u64;
+        }
+        stats.cross_check = Some(check);
+    }
+    let changed_materials: HashSet<u32> = changes.materials.iter().copied().collect();
+    if !changed_materials.is_empty() {
+        let skip: HashSet<u32> = changes
+            .objects
+            .iter()
+            .filter_map(|c| c.old.map(|(i, _)| i))
+            .collect();
+        let (candidates, hits) = material_test(
+            store,
+            &prepared.scene,
+            &prepared.accel,
+            &changed_materials,
+            &changes.renumber,
+            &skip,
+        );
+        stats.material_candidates = candidates;
+        stats.affected_rays += hits.len() as u64;
+        for (path, bounce) in hits {
+            cut_at(&mut cuts, path, bounce);
+        }
+    }
+    let changed_lights: HashSet<u32> = changes.lights.iter().copied().collect();
+    let changed_instances: HashSet<u32> = changes.objects.iter().filter_map(|c| c.new).collect();
+    let emission = emission_check(
+        prepared,
+        store,
+        settings,
+        &EmissionInputs {
+            old_lights: &old_lights,
+            lights: &changed_lights,
+            instances: &changed_instances,
+            materials: &changed_materials,
+        },
+    );
+    stats.emission_checked_paths = emission.checked;
+    stats.emission_changed_paths = emission.reshoot.len() as u64;
+    stats.affected_rays += emission.reshoot.len() as u64;
+    for &path in &emission.reshoot {
+        cut_at(&mut cuts, path, 0);
+    }
+    stats.exact_ms = ms(t);
+
+    // Cut and reshoot.
+    let t = Instant::now();
+    let reshot = reshoot(prepared, settings, store, &cuts, &changes.renumber);
+    for &(path, light) in &emission.relabel {
+        store.set_light(path, light);
+    }
+    stats.affected_paths = cuts.len() as u64;
+    stats.rays_removed = reshot.removed.len() as u64;
+    stats.rays_added = reshot.added.len() as u64;
+    stats.retrace_ms = ms(t);
+
+    // Patch the ray map, or rebuild it over a larger root box when the scene grew out of
+    // it (rays outside the root box are not indexed).
+    let t = Instant::now();
+    let bounds = prepared.scene.bounds();
+    let root = map.bounds();
+    if bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max)) {
+        for (key, ray) in &reshot.removed {
+            map.remove(ray, *key);
+        }
+        for &key in &reshot.added {
+            map.insert(store, key);
+        }
+    } else {
+        let grown = RayMap::root_box_for(bounds.union(root), map.settings().extension);
+        *map = RayMap::new(store, grown, *map.settings());
+        stats.map_rebuilt = true;
+    }
+    stats.map_ms = ms(t);
+    stats.total_ms = ms(start);
+    stats
+}

@@ -1,0 +1,545 @@
+//! The engine: a scene with its photon paths and ray map, edited between frames and
+//! brought up to date incrementally.
+//!
+//! ```no_run
+//! use raymap::engine::{Engine, EngineSettings};
+//! use raymap::load::{LoadOptions, load_scene};
+//! use raymap::math::{Affine3A, Vec3};
+//!
+//! let scene = load_scene("scenes/cornell-box.gltf".as_ref(), &LoadOptions::default())?;
+//! let mut engine = Engine::new(scene, EngineSettings::default())?;
+//! let rest = engine.scene().instances[engine.object_index("short_block")?].world_from_object;
+//! for tick in 0..10 {
+//!     let offset = Affine3A::from_translation(Vec3::new(0.01 * tick as f32, 0.0, 0.0));
+//!     engine.set_transform("short_block", offset * rest)?;
+//!     let stats = engine.update()?;
+//!     println!("{}", serde_json::to_string(&stats).unwrap_or_default());
+//! }
+//! # Ok::<(), raymap::Error>(())
+//! ```
+//!
+//! # Edits and updates
+//! Edits ([`Engine::set_transform`], [`Engine::add_object`], [`Engine::remove_object`],
+//! [`Engine::set_material`], [`Engine::set_light`]) are checked and applied to
+//! [`Engine::scene`] at once; the accelerator, the light set, the photon paths and the ray
+//! map follow at the next [`Engine::update`] (see [`crate::dynamic`] for the algorithm).
+//! After every update the path store equals, bit for bit, a full retrace of the current
+//! scene with the same settings.
+//!
+//! # Addressing objects
+//! An object is an instance of a mesh ([`crate::scene::Instance`]). It can be addressed
+//! by its index in `scene().instances`, by its name (which must then be unique) or by its
+//! [`ObjectId`]. Removing an object shifts the indices of the later ones down by one;
+//! names and ids stay valid.
+
+use std::collections::HashMap;
+
+use crate::dynamic::validate::{check_light, check_material, check_mesh, check_transform};
+use crate::dynamic::{ObjectChange, SceneChanges, UpdateStats, UpdateTarget, changes};
+use crate::error::{Error, Result};
+use crate::image::Image;
+use crate::math::{Aabb, Affine3A, Vec3};
+use crate::paths::PathStore;
+use crate::photon::{PhotonSettings, trace_photons};
+use crate::raymap::{QueryScratch, RayMap, RayMapSettings};
+use crate::render::{
+    DensityMaps, DensitySettings, DensitySource, PreparedScene, RenderSettings, render_density,
+};
+use crate::scene::{Camera, Instance, Light, Material, Mesh, Scene};
+
+/// Settings of an [`Engine`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EngineSettings {
+    /// Photon tracing (path count N, seed, depth, roulette); fixed for the engine's life.
+    pub photons: PhotonSettings,
+    /// The ray map's settings (its `extension`, metres, also sets the root box padding).
+    pub ray_map: RayMapSettings,
+    /// Check every update's search against the exact test applied to every stored ray
+    /// ([`UpdateStats::cross_check`]); slow, for tests.
+    pub cross_check: bool,
+}
+
+impl Default for EngineSettings {
+    /// Default photon settings and ray map, no cross-check.
+    fn default() -> Self {
+        EngineSettings {
+            photons: PhotonSettings::default(),
+            ray_map: RayMapSettings::DEFAULT,
+            cross_check: false,
+        }
+    }
+}
+
+/// A stable handle of an object (instance): valid until the object is removed, unaffected
+/// by other objects' removal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+pub struct ObjectId(u64);
+
+impl ObjectId {
+    /// The raw value (objects of the initial scene get 0, 1, … in instance order; later
+    /// additions count on).
+    #[must_use]
+    pub fn get(self) -> u64 {
+        self.0
+    }
+}
+
+/// How an edit names its object.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectRef<'a> {
+    /// Index into `scene().instances` (shifts when an earlier object is removed).
+    Index(usize),
+    /// The instance's name (its glTF node name); must name exactly one instance.
+    Name(&'a str),
+    /// A stable handle.
+    Id(ObjectId),
+}
+
+impl From<usize> for ObjectRef<'_> {
+    fn from(i: usize) -> Self {
+        ObjectRef::Index(i)
+    }
+}
+
+impl<'a> From<&'a str> for ObjectRef<'a> {
+    fn from(name: &'a str) -> Self {
+        ObjectRef::Name(name)
+    }
+}
+
+impl From<ObjectId> for ObjectRef<'_> {
+    fn from(id: ObjectId) -> Self {
+        ObjectRef::Id(id)
+    }
+}
+
+/// The mesh of an added object.
+#[derive(Clone, Debug)]
+pub enum MeshSource {
+    /// Another instance of `scene().meshes[i]` (shared, not copied, unless a material is
+    /// given).
+    Existing(u32),
+    /// A new mesh (object space, metres); its `bounds` are recomputed.
+    New(Mesh),
+}
+
+/// An object to add: a mesh placed in the world.
+#[derive(Clone, Debug)]
+pub struct NewObject {
+    /// Instance name (for addressing by name; its `node` index is `usize::MAX`, as it
+    /// comes from no glTF node).
+    pub name: String,
+    /// The mesh.
+    pub mesh: MeshSource,
+    /// A material for every triangle, appended to `scene().materials`; the mesh is then
+    /// copied (an existing one) or its own material indices are replaced. `None` keeps the
+    /// mesh's material indices.
+    pub material: Option<Material>,
+    /// Object space → world space; finite and invertible.
+    pub world_from_object: Affine3A,
+}
+
+/// Density-render options for [`Engine::render`]; the photons are the engine's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderOptions {
+    /// Image size, samples, seed, depth.
+    pub image: RenderSettings,
+    /// The gathering structure and metric.
+    pub source: DensitySource,
+    /// Neighbours per indirect estimate.
+    pub k: usize,
+    /// Neighbours per caustic estimate.
+    pub caustic_k: usize,
+}
+
+/// A scene with its photon paths and ray map; see the module docs.
+#[derive(Debug)]
+pub struct Engine {
+    prepared: PreparedScene,
+    settings: EngineSettings,
+    store: PathStore,
+    map: RayMap,
+    scratch: QueryScratch,
+    /// Id of each instance of the (edited) scene.
+    ids: Vec<ObjectId>,
+    /// Id of each instance of the scene the store was traced in (the accelerator's).
+    traced_ids: Vec<ObjectId>,
+    /// Materials and punctual lights the store was traced with.
+    traced_materials: Vec<Material>,
+    traced_lights: Vec<Light>,
+    next_id: u64,
+    edited: bool,
+}
+
+/// The ray map's root box for a scene with `bounds` (a unit cube when it is empty).
+fn root_box(bounds: Aabb, extension: f32) -> Aabb {
+    if bounds.is_empty() {
+        Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0))
+    } else {
+        RayMap::root_box_for(bounds, extension)
+    }
+}
+
+impl Engine {
+    /// Prepares `scene` (BVHs, light set), traces `settings.photons.photons` paths and
+    /// builds the ray map over them (root box: the scene bounds, padded).
+    pub fn new(scene: Scene, settings: EngineSettings) -> Result<Engine> {
+        let ext = settings.ray_map.extension;
+        if !(ext.is_finite() && ext >= 0.0) {
+            return Err(Error::InvalidSetting(format!(
+                "ray extension {ext} must be finite and non-negative"
+            )));
+        }
+        if settings.ray_map.max_leaf_rays == 0 {
+            return Err(Error::InvalidSetting(
+                "ray map leaves must hold at least one ray".into(),
+            ));
+        }
+        let prepared = PreparedScene::new(scene);
+        let store = trace_photons(&prepared, &settings.photons);
+        let map = RayMap::new(
+            &store,
+            root_box(prepared.scene.bounds(), ext),
+            settings.ray_map,
+        );
+        let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
+            .map(ObjectId)
+            .collect();
+        Ok(Engine {
+            traced_materials: prepared.scene.materials.clone(),
+            traced_lights: prepared.scene.punctual_lights.clone(),
+            next_id: ids.len() as u64,
+            traced_ids: ids.clone(),
+            ids,
+            prepared,
+            settings,
+            store,
+            map,
+            scratch: QueryScratch::default(),
+            edited: false,
+        })
+    }
+
+    /// The settings the engine was made with.
+    #[must_use]
+    pub fn settings(&self) -> &EngineSettings {
+        &self.settings
+    }
+
+    /// The current scene, edits included.
+    #[must_use]
+    pub fn scene(&self) -> &Scene {
+        &self.prepared.scene
+    }
+
+    /// The prepared scene. Its `accel` and `lights` describe the scene as of the last
+    /// update (or construction); edits since are in its `scene` only.
+    #[must_use]
+    pub fn prepared(&self) -> &PreparedScene {
+        &self.prepared
+    }
+
+    /// The photon paths as of the last update.
+    #[must_use]
+    pub fn store(&self) -> &PathStore {
+        &self.store
+    }
+
+    /// The ray map over [`Engine::store`].
+    #[must_use]
+    pub fn ray_map(&self) -> &RayMap {
+        &self.map
+    }
+
+    /// The store and the ray map, the map mutable for lazily refining (`&mut`) queries.
+    pub fn store_and_ray_map(&mut self) -> (&PathStore, &mut RayMap) {
+        (&self.store, &mut self.map)
+    }
+
+    /// True when the scene was edited since the last update.
+    #[must_use]
+    pub fn has_pending_edits(&self) -> bool {
+        self.edited
+    }
+
+    /// The index in `scene().instances` of the object `object`.
+    pub fn object_index<'a>(&self, object: impl Into<ObjectRef<'a>>) -> Result<usize> {
+        let instances = &self.prepared.scene.instances;
+        match object.into() {
+            ObjectRef::Index(i) if i < instances.len() => Ok(i),
+            ObjectRef::Index(i) => Err(Error::InvalidEdit(format!(
+                "object {i} does not exist (the scene has {} objects)",
+                instances.len()
+            ))),
+            ObjectRef::Id(id) => self.ids.iter().position(|&x| x == id).ok_or_else(|| {
+                Error::InvalidEdit(format!("object id {} does not exist (removed?)", id.0))
+            }),
+            ObjectRef::Name(name) => {
+                let hits: Vec<usize> = (0..instances.len())
+                    .filter(|&i| instances[i].name == name)
+                    .collect();
+                match hits.as_slice() {
+                    [i] => Ok(*i),
+                    [] => {
+                        let known: Vec<&str> = instances.iter().map(|i| i.name.as_str()).collect();
+                        Err(Error::InvalidEdit(format!(
+                            "no object is named `{name}`; the objects are: {}",
+                            known.join(", ")
+                        )))
+                    }
+                    _ => Err(Error::InvalidEdit(format!(
+                        "`{name}` names {} objects (indices {hits:?}); address one by index or id",
+                        hits.len()
+                    ))),
+                }
+            }
+        }
+    }
+
+    /// The stable id of the object `object`.
+    pub fn object_id<'a>(&self, object: impl Into<ObjectRef<'a>>) -> Result<ObjectId> {
+        Ok(self.ids[self.object_index(object)?])
+    }
+
+    /// Places object `object` at `world_from_object` (object space → world, metres), which
+    /// must be finite and invertible.
+    pub fn set_transform<'a>(
+        &mut self,
+        object: impl Into<ObjectRef<'a>>,
+        world_from_object: Affine3A,
+    ) -> Result<()> {
+        check_transform(&world_from_object)?;
+        let i = self.object_index(object)?;
+        self.prepared.scene.instances[i].set_transform(world_from_object);
+        self.edited = true;
+        Ok(())
+    }
+
+    /// Adds an object (see [`NewObject`]) at the end of `scene().instances`; returns its id.
+    /// Nothing changes when the object is refused.
+    pub fn add_object(&mut self, object: NewObject) -> Result<ObjectId> {
+        check_transform(&object.world_from_object)?;
+        let scene = &self.prepared.scene;
+        if let Some(m) = &object.material {
+            check_material(m, scene.textures.len())?;
+        }
+        let new_material = object
+            .material
+            .as_ref()
+            .map(|_| scene.materials.len() as u32);
+        let materials = scene.materials.len() + usize::from(new_material.is_some());
+        // The mesh to push, if any, and the mesh index the instance uses.
+        let (push, mesh_index) = match object.mesh {
+            MeshSource::Existing(i) => {
+                let Some(mesh) = scene.meshes.get(i as usize) else {
+                    return Err(Error::InvalidEdit(format!(
+                        "mesh {i} does not exist (the scene has {} meshes)",
+                        scene.meshes.len()
+                    )));
+                };
+                match new_material {
+                    Some(m) => {
+                        let mut copy = mesh.clone();
+                        copy.triangle_materials = vec![m; copy.triangles.len()];
+                        (Some(copy), scene.meshes.len() as u32)
+                    }
+                    None => (None, i),
+                }
+            }
+            MeshSource::New(mut mesh) => {
+                if let Some(m) = new_material {
+                    mesh.triangle_materials = vec![m; mesh.triangles.len()];
+                }
+                check_mesh(&mesh, materials)?;
+                mesh.update_bounds();
+                (Some(mesh), scene.meshes.len() as u32)
+            }
+        };
+        let scene = &mut self.prepared.scene;
+        if let Some(m) = object.material {
+            scene.materials.push(m);
+        }
+        if let Some(mesh) = push {
+            scene.meshes.push(mesh);
+        }
+        scene.instances.push(Instance::new(
+            object.name,
+            usize::MAX,
+            mesh_index,
+            object.world_from_object,
+        ));
+        let id = ObjectId(self.next_id);
+        self.next_id += 1;
+        self.ids.push(id);
+        self.edited = true;
+        Ok(id)
+    }
+
+    /// Removes object `object`. Later objects' indices shift down by one; every id and
+    /// name stays valid. Its mesh and materials stay in the scene (other instances may
+    /// share them; unused ones cost memory only).
+    pub fn remove_object<'a>(&mut self, object: impl Into<ObjectRef<'a>>) -> Result<()> {
+        let i = self.object_index(object)?;
+        self.prepared.scene.instances.remove(i);
+        self.ids.remove(i);
+        self.edited = true;
+        Ok(())
+    }
+
+    /// Replaces material `index` of `scene().materials` (every triangle using it changes).
+    pub fn set_material(&mut self, index: usize, material: Material) -> Result<()> {
+        let scene = &mut self.prepared.scene;
+        if index >= scene.materials.len() {
+            return Err(Error::InvalidEdit(format!(
+                "material {index} does not exist (the scene has {} materials)",
+                scene.materials.len()
+            )));
+        }
+        check_material(&material, scene.textures.len())?;
+        scene.materials[index] = material;
+        self.edited = true;
+        Ok(())
+    }
+
+    /// Replaces punctual light `index` of `scene().punctual_lights` (to move it or change
+    /// its colour, power or kind).
+    pub fn set_light(&mut self, index: usize, light: Light) -> Result<()> {
+        let scene = &mut self.prepared.scene;
+        if index >= scene.punctual_lights.len() {
+            return Err(Error::InvalidEdit(format!(
+                "light {index} does not exist (the scene has {} punctual lights)",
+                scene.punctual_lights.len()
+            )));
+        }
+        check_light(&light)?;
+        scene.punctual_lights[index] = light;
+        self.edited = true;
+        Ok(())
+    }
+
+    /// What changed since the last update, in traced-scene and edited-scene indices.
+    fn changes(&self) -> SceneChanges {
+        let scene = &self.prepared.scene;
+        let accel = &self.prepared.accel;
+        let now: HashMap<ObjectId, usize> = self
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i))
+            .collect();
+        let mut out = SceneChanges::default();
+        let mut removed = false;
+        for (old, id) in self.traced_ids.iter().enumerate() {
+            let before = Some((old as u32, accel.instance_bounds(old)));
+            match now.get(id) {
+                None => {
+                    removed = true;
+                    out.objects.push(ObjectChange {
+                        old: before,
+                        new: None,
+                    });
+                }
+                Some(&new) => {
+                    let inst = &scene.instances[new];
+                    if accel.instance_mesh(old) != inst.mesh
+                        || !changes::same_transform(
+                            &accel.instance_transform(old),
+                            &inst.world_from_object,
+                        )
+                    {
+                        out.objects.push(ObjectChange {
+                            old: before,
+                            new: Some(new as u32),
+                        });
+                    }
+                }
+            }
+        }
+        let traced: std::collections::HashSet<ObjectId> = self.traced_ids.iter().copied().collect();
+        for (new, id) in self.ids.iter().enumerate() {
+            if !traced.contains(id) {
+                out.objects.push(ObjectChange {
+                    old: None,
+                    new: Some(new as u32),
+                });
+            }
+        }
+        out.instances_changed = removed || self.ids.len() != self.traced_ids.len();
+        if removed {
+            out.renumber = self
+                .traced_ids
+                .iter()
+                .map(|id| now.get(id).map(|&i| i as u32))
+                .collect();
+        }
+        out.materials = (0..self.traced_materials.len())
+            .filter(|&m| !changes::same_material(&self.traced_materials[m], &scene.materials[m]))
+            .map(|m| m as u32)
+            .collect();
+        out.lights = (0..self.traced_lights.len())
+            .filter(|&l| !changes::same_light(&self.traced_lights[l], &scene.punctual_lights[l]))
+            .map(|l| l as u32)
+            .collect();
+        out
+    }
+
+    /// Brings the accelerator, the light set, the photon paths and the ray map up to date
+    /// with the edits since the last update, reshooting only the paths they affect (see
+    /// [`crate::dynamic`]). Afterwards the store equals a full retrace of the current scene.
+    pub fn update(&mut self) -> Result<UpdateStats> {
+        let changes = self.changes();
+        let stats = crate::dynamic::update(
+            UpdateTarget {
+                prepared: &mut self.prepared,
+                store: &mut self.store,
+                map: &mut self.map,
+                scratch: &mut self.scratch,
+            },
+            &changes,
+            &self.settings.photons,
+            self.settings.cross_check,
+        );
+        self.traced_ids.clone_from(&self.ids);
+        self.traced_materials
+            .clone_from(&self.prepared.scene.materials);
+        self.traced_lights
+            .clone_from(&self.prepared.scene.punctual_lights);
+        self.edited = false;
+        Ok(stats)
+    }
+
+    /// Renders the current scene by direct visualization of density estimates
+    /// ([`render_density`]) from the engine's photon paths. The renderer copies the rays
+    /// it gathers into maps of its own (one for indirect light, one for caustics) on every
+    /// call; it does not use [`Engine::ray_map`] yet. Fails when edits are pending (call
+    /// [`Engine::update`] first) or the image settings are invalid.
+    pub fn render(&self, camera: &Camera, options: &RenderOptions) -> Result<Image> {
+        if self.edited {
+            return Err(Error::InvalidSetting(
+                "the scene was edited since the last update; call update() before render()".into(),
+            ));
+        }
+        options.image.validate()?;
+        let density = DensitySettings {
+            photons: self.settings.photons,
+            source: options.source,
+            k: options.k,
+            caustic_k: options.caustic_k,
+            extension: self.settings.ray_map.extension,
+        };
+        let mut maps = DensityMaps::from_store(
+            &self.prepared,
+            &self.store,
+            &density,
+            camera,
+            &options.image,
+        );
+        Ok(render_density(
+            &self.prepared,
+            &mut maps,
+            camera,
+            &options.image,
+            &|_| {},
+        ))
+    }
+}
