@@ -180,9 +180,7 @@ pub fn update(
     let bounds = prepared.scene.bounds();
     let root = map.bounds();
     if bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max)) {
-        for (key, ray) in &reshot.removed {
-            map.remove(ray, *key);
-        }
+        map.remove_batch(&reshot.removed);
         for &key in &reshot.added {
             map.insert(store, key);
         }

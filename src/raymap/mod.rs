@@ -40,6 +40,7 @@ pub(crate) mod geometry;
 pub(crate) mod knn;
 mod node;
 mod range;
+mod remove_batch;
 mod scratch;
 mod update;
 mod validate;
