@@ -23,8 +23,8 @@ fn cornell() -> Scene {
     load_scene(&path, &LoadOptions::default()).expect("bundled scene")
 }
 
-/// The Cornell box with a point and a spot light added, so punctual lights can be edited
-/// too.
+/// The Cornell box with a point, a spot and a directional light added, so punctual lights
+/// can be edited too.
 fn cornell_with_lamps() -> Scene {
     let mut scene = cornell();
     scene.punctual_lights.push(Light::Point {
@@ -39,6 +39,12 @@ fn cornell_with_lamps() -> Scene {
         intensity: Rgb::splat(0.1),
         cos_inner: 0.95,
         cos_outer: 0.85,
+    });
+    // Through the open front: its power and photon origins follow the scene bounds.
+    scene.punctual_lights.push(Light::Directional {
+        name: "sun".into(),
+        direction: Vec3::new(0.1, -0.4, -1.0).normalize(),
+        irradiance: Rgb::splat(0.2),
     });
     scene
 }
@@ -428,7 +434,7 @@ fn edit() -> impl Strategy<Value = Edit> {
             |(index, albedo, metallic, transmission, emission)| Edit::Material {
                 index, albedo, metallic, transmission, emission
             }),
-        1 => (0usize..2, v3(), 0.0f32..2.0).prop_map(|(index, by, scale)| Edit::Light { index, by, scale }),
+        1 => (0usize..3, v3(), 0.0f32..2.0).prop_map(|(index, by, scale)| Edit::Light { index, by, scale }),
         1 => Just(Edit::Update),
     ]
 }
@@ -508,7 +514,15 @@ fn apply(engine: &mut Engine, e: &Edit) {
                     cos_inner,
                     cos_outer,
                 },
-                other => other,
+                Light::Directional {
+                    name,
+                    direction,
+                    irradiance,
+                } => Light::Directional {
+                    name,
+                    direction: (direction + Vec3::from(by)).normalize(),
+                    irradiance: irradiance * scale,
+                },
             };
             engine.set_light(index, light).unwrap();
         }
