@@ -15,7 +15,10 @@
 //!
 //! ## Pipeline
 //! `load` (glTF) → [`scene::Scene`] → [`accel::SceneAccel`] (two-level BVH) →
-//! [`render`] (reference path tracer) → [`image`] (EXR / PNG).
+//! [`render`] (reference path tracer) → [`image`] (EXR / PNG); photon paths
+//! ([`photon`] → [`paths::PathStore`]) indexed by the ray map ([`raymap`]); edits of a live
+//! scene brought up to date incrementally by [`dynamic`] behind the [`engine::Engine`]
+//! facade.
 #![warn(missing_docs)]
 
 pub mod accel;

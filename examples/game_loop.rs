@@ -1,0 +1,82 @@
+//! A game loop over the Cornell box: each tick moves the short block, brings the photon
+//! paths and the ray map up to date incrementally, and prints the update's statistics
+//! (one JSON object per tick); at the end the same work is timed as a full retrace.
+//!
+//! ```text
+//! cargo run --release --example game_loop -- [PHOTONS] [TICKS]
+//! ```
+//!
+//! Defaults: 100 000 photon paths, 10 ticks. The block swings up to 4 cm either way along
+//! x and turns 2° per tick about its vertical axis, staying inside the box.
+
+use std::time::Instant;
+
+use anyhow::Context;
+use raymap::engine::{Engine, EngineSettings};
+use raymap::load::{LoadOptions, load_scene};
+use raymap::math::{Affine3A, Vec3};
+use raymap::photon::{PhotonSettings, trace_photons};
+use raymap::raymap::RayMap;
+use raymap::render::PreparedScene;
+
+fn main() -> anyhow::Result<()> {
+    let mut args = std::env::args().skip(1);
+    let photons: u32 = match args.next() {
+        Some(a) => a.parse().context("PHOTONS must be a whole number")?,
+        None => 100_000,
+    };
+    let ticks: u32 = match args.next() {
+        Some(a) => a.parse().context("TICKS must be a whole number")?,
+        None => 10,
+    };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.gltf");
+    let scene = load_scene(&path, &LoadOptions::default())?;
+    let settings = EngineSettings {
+        photons: PhotonSettings {
+            photons,
+            ..PhotonSettings::default()
+        },
+        ..EngineSettings::default()
+    };
+    let t = Instant::now();
+    let mut engine = Engine::new(scene, settings)?;
+    eprintln!(
+        "traced {photons} paths ({} rays) and built the ray map in {:.1} ms",
+        engine.store().ray_count(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
+
+    let block = engine.object_id("short_block")?;
+    let rest = engine.scene().instances[engine.object_index(block)?].world_from_object;
+    let pivot = engine
+        .scene()
+        .instance_bounds(&engine.scene().instances[engine.object_index(block)?])
+        .center();
+    let mut update_ms = 0.0;
+    for tick in 1..=ticks {
+        // Slide along +x and turn about the block's own vertical axis.
+        let turn = Affine3A::from_translation(pivot)
+            * Affine3A::from_rotation_y((2.0 * tick as f32).to_radians())
+            * Affine3A::from_translation(-pivot);
+        let slide =
+            Affine3A::from_translation(Vec3::new(0.04 * (0.5 * tick as f32).sin(), 0.0, 0.0));
+        engine.set_transform(block, slide * turn * rest)?;
+        let stats = engine.update()?;
+        update_ms += stats.total_ms;
+        println!("{}", serde_json::json!({ "tick": tick, "stats": stats }));
+    }
+
+    // The same scene from scratch: fresh BVHs, every path traced, a new ray map.
+    let t = Instant::now();
+    let fresh = PreparedScene::new(engine.scene().clone());
+    let store = trace_photons(&fresh, &engine.settings().photons);
+    let map = RayMap::new(&store, engine.ray_map().bounds(), engine.settings().ray_map);
+    let full_ms = t.elapsed().as_secs_f64() * 1e3;
+    eprintln!(
+        "mean update {:.2} ms per tick; a full retrace and map build takes {full_ms:.1} ms ({} rays, {} references)",
+        update_ms / f64::from(ticks.max(1)),
+        store.ray_count(),
+        map.reference_count()
+    );
+    Ok(())
+}
