@@ -153,7 +153,6 @@ pub struct RenderOptions {
 }
 
 /// A scene with its photon paths and ray map; see the module docs.
-#[derive(Debug)]
 pub struct Engine {
     prepared: PreparedScene,
     settings: EngineSettings,
@@ -169,6 +168,18 @@ pub struct Engine {
     traced_lights: Vec<Light>,
     next_id: u64,
     edited: bool,
+}
+
+impl std::fmt::Debug for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Engine")
+            .field("objects", &self.ids.len())
+            .field("paths", &self.store.path_count())
+            .field("rays", &self.store.ray_count())
+            .field("map_nodes", &self.map.node_count())
+            .field("pending_edits", &self.edited)
+            .finish()
+    }
 }
 
 /// The ray map's root box for a scene with `bounds` (a unit cube when it is empty).

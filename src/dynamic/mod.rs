@@ -19,8 +19,10 @@
 //!    are caught — hits the object in its new pose (the single instance is intersected).
 //!    A ray that ended on a triangle whose material changed makes its path reshoot from
 //!    the next bounce (the scattering there changes). When the light set changed, the
-//!    emission of the paths that may emit differently is evaluated again
-//!    ([`emission`]): a path whose emitted ray differs in any bit is reshot whole.
+//!    emission of the paths that may emit differently is evaluated again (every path when
+//!    the light list or its power distribution changed in any bit — one emission sample
+//!    per path, no ray casts — else only the paths of the edited lights): a path whose
+//!    emitted ray differs in any bit is reshot whole.
 //! 4. **Reshoot.** Each affected path is cut at its first affected ray `b` and the
 //!    suffix reshot with the path's own random streams ([`crate::photon::retrace_from`]
 //!    from ray `b − 1`, or the whole path when `b = 0`).
@@ -44,16 +46,16 @@
 //! renumbered (a pass over every ray), as a full retrace would number them.
 
 pub mod changes;
-pub mod emission;
-pub mod reshoot;
-pub mod search;
+mod emission;
+mod reshoot;
+mod search;
 pub mod stats;
-pub mod update;
+mod update;
 pub mod validate;
 
 pub use changes::{ObjectChange, SceneChanges};
 pub use stats::{CrossCheck, UpdateStats};
-pub use update::{UpdateTarget, update};
+pub(crate) use update::{UpdateTarget, update};
 
 #[cfg(doc)]
 use crate::paths::PathStore;

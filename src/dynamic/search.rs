@@ -203,3 +203,74 @@ pub fn material_test(
         .collect();
     (ending.len() as u64, affected)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::color::Rgb;
+    use crate::math::Affine3A;
+
+    /// A unit quad in the plane y = 0 facing +y, as instance 0, under `xf`.
+    fn quad(xf: Affine3A) -> SceneAccel {
+        let p = [
+            Vec3::new(-1.0, 0.0, -1.0),
+            Vec3::new(-1.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, -1.0),
+        ];
+        let t = [[0, 1, 2], [0, 2, 3]];
+        SceneAccel::new([(p.as_slice(), t.as_slice())], [(0, xf)])
+    }
+
+    fn down(x: f32, length: f32, end_instance: u32) -> StoredRay {
+        let mut r = StoredRay::new(Vec3::new(x, 1.0, 0.0), Vec3::NEG_Y, length, Rgb::WHITE);
+        r.end_instance = end_instance;
+        r
+    }
+
+    #[test]
+    fn old_end_or_new_hit_marks_a_ray() {
+        let old = Aabb::new(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 0.0, 1.0));
+        // The quad moved down by 0.5.
+        let accel = quad(Affine3A::from_translation(Vec3::new(0.0, -0.5, 0.0)));
+        let moved = ObjectChange {
+            old: Some((0, old)),
+            new: Some(0),
+        };
+        assert!(
+            is_affected(&down(0.0, 1.0, 0), &moved, &accel),
+            "ended on it"
+        );
+        assert!(
+            !is_affected(&down(0.0, 1.0, 3), &moved, &accel),
+            "stops above it"
+        );
+        assert!(
+            is_affected(&down(0.0, 1.5, 3), &moved, &accel),
+            "ends exactly on it: a tie"
+        );
+        assert!(is_affected(&down(0.0, f32::INFINITY, 3), &moved, &accel));
+        assert!(
+            !is_affected(&down(3.0, f32::INFINITY, 3), &moved, &accel),
+            "misses it"
+        );
+        let removed = ObjectChange {
+            old: Some((0, old)),
+            new: None,
+        };
+        assert!(!is_affected(&down(0.0, f32::INFINITY, 3), &removed, &accel));
+        // The swept box holds both poses with a margin.
+        let b = swept_box(&moved, &accel, &old);
+        assert!(b.min.y < -0.5 && b.max.y > 0.0 && b.contains(Vec3::new(1.0, -0.5, 1.0)));
+    }
+
+    #[test]
+    fn cuts_keep_the_earliest_bounce() {
+        let mut cuts = Cuts::new();
+        cut_at(&mut cuts, 4, 3);
+        cut_at(&mut cuts, 4, 1);
+        cut_at(&mut cuts, 4, 2);
+        cut_at(&mut cuts, 2, 0);
+        assert_eq!(cuts.into_iter().collect::<Vec<_>>(), vec![(2, 0), (4, 1)]);
+    }
+}
