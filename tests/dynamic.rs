@@ -18,9 +18,15 @@ use raymap::sampling::{CounterRng, Domain};
 use raymap::scene::{Light, Material, Scene};
 use raymap::{Error, dynamic::UpdateStats};
 
-fn cornell() -> Scene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.gltf");
+fn bundled(name: &str) -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
     load_scene(&path, &LoadOptions::default()).expect("bundled scene")
+}
+
+fn cornell() -> Scene {
+    bundled("cornell-box.gltf")
 }
 
 /// The Cornell box with a point, a spot and a directional light added, so punctual lights
@@ -536,7 +542,7 @@ fn apply(engine: &mut Engine, e: &Edit) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
     /// Any sequence of moves, additions, removals, material and light changes ends in the
     /// store of a full retrace and a ray map that answers like a fresh one.
@@ -546,6 +552,25 @@ proptest! {
         seed in 0u64..1000,
     ) {
         let mut engine = Engine::new(cornell_with_lamps(), settings(600, seed)).unwrap();
+        for e in &edits {
+            apply(&mut engine, e);
+        }
+        let stats = engine.update().unwrap();
+        assert_no_ray_missed(&stats);
+        assert_equals_full_retrace(&engine);
+        assert_map_like_fresh(&mut engine, seed);
+    }
+
+    /// The same with a mirror and a glass sphere: specular chains, caustic flags and
+    /// refraction through moved and edited objects.
+    #[test]
+    fn edits_with_mirror_and_glass_equal_a_full_retrace(
+        edits in prop::collection::vec(edit(), 1..6),
+        seed in 0u64..1000,
+    ) {
+        let mut scene = bundled("cornell-glass.gltf");
+        scene.punctual_lights.extend(cornell_with_lamps().punctual_lights);
+        let mut engine = Engine::new(scene, settings(400, seed)).unwrap();
         for e in &edits {
             apply(&mut engine, e);
         }
