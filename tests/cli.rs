@@ -352,7 +352,7 @@ fn bench_queries_prints_every_structure_and_verifies() {
         v["structures"]["raymap"]["mean_radius"],
         v["structures"]["raycache"]["mean_radius"]
     );
-    // A flag the command does not take is a usage error.
+    // A shared option the command cannot honour is refused by name.
     let o = raymap(&[
         "bench",
         "queries",
@@ -360,7 +360,69 @@ fn bench_queries_prints_every_structure_and_verifies() {
         "--radius",
         "0.1",
     ]);
+    assert_user_error(&o, "--radius");
+}
+
+#[test]
+fn inconsistent_density_options_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    let scene = bundled("cornell-box.gltf");
+    for (args, named) in [
+        (
+            vec!["--domain", "hemisphere", "--metric", "line"],
+            "--domain",
+        ),
+        (vec!["--radius=-0.5"], "--radius"),
+        (vec!["--radius", "nan"], "--radius"),
+        (
+            vec!["--integrator", "path", "--final-gather", "8"],
+            "--final-gather",
+        ),
+    ] {
+        let mut all = vec!["render", &scene, "-o", out.to_str().unwrap(), "--quiet"];
+        all.extend(args.iter().copied());
+        let o = raymap(&all);
+        assert_user_error(&o, named);
+    }
+    // Both a neighbour count and a radius: a usage error.
+    let o = raymap(&["render", &scene, "--k", "8", "--radius", "0.1"]);
     assert_eq!(o.status.code(), Some(2));
+    no_files_but(dir.path(), &[]);
+}
+
+#[test]
+fn fixed_radius_final_gather_render_writes_an_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fg.exr");
+    let o = raymap(&[
+        "render",
+        &bundled("cornell-box.gltf"),
+        "--width",
+        "24",
+        "--height",
+        "24",
+        "--spp",
+        "1",
+        "--photons",
+        "3000",
+        "--radius",
+        "0.05",
+        "--domain",
+        "hemisphere",
+        "--final-gather",
+        "2",
+        "--json",
+        "--quiet",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["integrator"], "raymap");
+    assert!(v["phases"]["queries"].as_u64().unwrap() > 0, "{v}");
+    assert!(v["mean_luminance"].as_f64().unwrap() > 0.0, "{v}");
+    no_files_but(dir.path(), &["fg.exr"]);
 }
 
 #[test]

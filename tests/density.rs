@@ -6,7 +6,8 @@ use raymap::color::Rgb;
 use raymap::photon::PhotonSettings;
 use raymap::raymap::Metric;
 use raymap::render::{
-    DensityMaps, DensitySettings, DensitySource, PreparedScene, RenderSettings, render_density,
+    DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene, RenderSettings,
+    render_density,
 };
 use raymap::scene::{Camera, Instance, Material, Mesh, Scene};
 
@@ -68,27 +69,39 @@ fn furnace_for_every_estimator() {
         rr_depth: 6,
     };
     let exact: f32 = (0..=photons.max_depth).map(|j| le * a.powi(j as i32)).sum();
-    for (source, extension) in [
-        (DensitySource::PhotonMap, 0.0),
-        (DensitySource::RayMap(Metric::TangentPlane), 0.02),
-        (DensitySource::RayMap(Metric::Segment), 0.0),
-        (DensitySource::RayMap(Metric::Line), 0.2),
+    let knn = Neighbourhood::Nearest {
+        k: 64,
+        caustic_k: 16,
+    };
+    let radius = Neighbourhood::radius(0.1);
+    for (source, extension, neighbourhood, final_gather) in [
+        (DensitySource::PhotonMap, 0.0, knn, 0),
+        (DensitySource::RayMap(Metric::TangentPlane), 0.02, knn, 0),
+        (DensitySource::RayMap(Metric::Segment), 0.0, knn, 0),
+        (DensitySource::RayMap(Metric::Line), 0.2, knn, 0),
+        (DensitySource::PhotonMap, 0.0, radius, 0),
+        (DensitySource::RayMap(Metric::TangentPlane), 0.02, radius, 0),
+        (DensitySource::RayMap(Metric::Segment), 0.0, radius, 0),
+        (DensitySource::RayMap(Metric::Line), 0.3, radius, 0),
+        (DensitySource::PhotonMap, 0.0, knn, 4),
+        (DensitySource::RayMap(Metric::TangentPlane), 0.02, knn, 4),
     ] {
         let settings = DensitySettings {
             photons,
             source,
-            k: 64,
-            caustic_k: 16,
+            neighbourhood,
             extension,
+            final_gather,
         };
         let mut maps = DensityMaps::build(&scene, &settings, &camera, &render);
         let img = render_density(&scene, &mut maps, &camera, &render, &|_| {});
         let mean =
             img.pixels.iter().map(|p| f64::from(p[0])).sum::<f64>() / img.pixels.len() as f64;
-        eprintln!("{source:?}: {mean:.4} (exact {exact:.4})");
+        let what = format!("{source:?} {neighbourhood:?} final gather {final_gather}");
+        eprintln!("{what}: {mean:.4} (exact {exact:.4})");
         assert!(
             (mean / f64::from(exact) - 1.0).abs() < 0.03,
-            "{source:?}: {mean} vs {exact}"
+            "{what}: {mean} vs {exact}"
         );
     }
 }
@@ -118,9 +131,12 @@ fn density_renders_do_not_depend_on_thread_count() {
             rr_depth: 2,
         },
         source: DensitySource::RayMap(Metric::Segment),
-        k: 32,
-        caustic_k: 8,
+        neighbourhood: Neighbourhood::Nearest {
+            k: 32,
+            caustic_k: 8,
+        },
         extension: 1e-3,
+        final_gather: 2,
     };
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -176,9 +192,12 @@ fn cornell_box_mean_luminance_within_three_percent() {
                 ..Default::default()
             },
             source,
-            k: 32,
-            caustic_k: 16,
+            neighbourhood: Neighbourhood::Nearest {
+                k: 32,
+                caustic_k: 16,
+            },
             extension: 1e-4,
+            final_gather: 0,
         };
         let mut maps = DensityMaps::build(&scene, &settings, &camera, &render);
         let img = render_density(&scene, &mut maps, &camera, &render, &|_| {});

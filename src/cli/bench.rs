@@ -107,7 +107,12 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     // formula; the default extension (1e-4 of the scene size) keeps them indexed.
     let extension = s.extension(scene.bounds().diagonal())?;
     let k = s.k as usize;
-    let metric = s.metric.metric();
+    let metric = s.ray_metric()?;
+    if s.radius.is_some() || s.final_gather > 0 {
+        anyhow::bail!(
+            "bench queries times k-nearest queries at visible points: --radius and --final-gather do not apply"
+        );
+    }
     let verify = a.verify;
     let no_cache = a.no_ray_cache;
     let quiet = s.quiet;
@@ -220,7 +225,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
             "photons": pstats.paths,
             "rays": pstats.rays,
             "k": k,
-            "metric": format!("{:?}", s.metric),
+            "metric": format!("{metric:?}"),
             "queries": queries.len(),
             "width": s.width,
             "height": height,

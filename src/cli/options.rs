@@ -12,6 +12,28 @@ pub enum Integrator {
     Photonmap,
 }
 
+/// The neighbourhood of a ray-map density estimate (it fixes the estimator).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DomainArg {
+    /// A disc in the tangent plane: rays crossing it (ranked by the tangent-plane metric).
+    Disc,
+    /// A half-ball on the front side: rays whose segment enters it (segment metric).
+    Hemisphere,
+    /// A ball: rays passing through it (line metric), cosine-weighted.
+    Sphere,
+}
+
+impl DomainArg {
+    /// The metric that ranks rays for this neighbourhood.
+    fn metric(self) -> MetricArg {
+        match self {
+            DomainArg::Disc => MetricArg::TangentPlane,
+            DomainArg::Hemisphere => MetricArg::Segment,
+            DomainArg::Sphere => MetricArg::Line,
+        }
+    }
+}
+
 /// The kNN ranking metric of ray-map queries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MetricArg {
@@ -59,7 +81,7 @@ pub struct SharedOptions {
     #[arg(long)]
     pub scene: Option<usize>,
     /// Rendering algorithm.
-    #[arg(long, value_enum, default_value_t = Integrator::Path)]
+    #[arg(long, value_enum, default_value_t = Integrator::Raymap)]
     pub integrator: Integrator,
     /// Maximum path length in segments, camera ray included (12 matches the reference).
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=1024))]
@@ -67,12 +89,23 @@ pub struct SharedOptions {
     /// Photon paths traced from the lights.
     #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..))]
     pub photons: u32,
-    /// Neighbours per density-estimation query.
+    /// Neighbours per density estimate (caustic estimates use half as many).
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub k: u32,
-    /// kNN ranking metric.
-    #[arg(long, value_enum, default_value_t = MetricArg::TangentPlane)]
-    pub metric: MetricArg,
+    /// Fixed gathering radius in metres instead of the k nearest (caustic estimates use
+    /// half of it).
+    #[arg(long, conflicts_with = "k")]
+    pub radius: Option<f32>,
+    /// Ray-map ranking metric [default: the one --domain implies, else tangent-plane].
+    #[arg(long, value_enum)]
+    pub metric: Option<MetricArg>,
+    /// Ray-map neighbourhood [default: the one --metric implies, else disc]:
+    /// disc ↔ tangent-plane, hemisphere ↔ segment, sphere ↔ line.
+    #[arg(long, value_enum)]
+    pub domain: Option<DomainArg>,
+    /// Final-gather rays per visible point (0 = read indirect light straight from the map).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=65536))]
+    pub final_gather: u32,
     /// Metres each photon ray is indexed past its end point, so that ray-map queries also
     /// count plane crossings there (reduces the darkening of concave corners; can leak
     /// light through thin walls) [default: 1e-4 of the scene diagonal, a rounding
@@ -85,6 +118,36 @@ pub struct SharedOptions {
 }
 
 impl SharedOptions {
+    /// The ray-map metric from `--metric` and `--domain`, which must agree when both are
+    /// given (each neighbourhood has one metric that ranks it).
+    pub fn ray_metric(&self) -> anyhow::Result<raymap::raymap::Metric> {
+        let m = match (self.metric, self.domain) {
+            (Some(m), Some(d)) if d.metric() != m => anyhow::bail!(
+                "--domain {} is ranked by --metric {}, not {}",
+                d.to_possible_value()
+                    .map_or_else(String::new, |v| v.get_name().to_string()),
+                d.metric()
+                    .to_possible_value()
+                    .map_or_else(String::new, |v| v.get_name().to_string()),
+                m.to_possible_value()
+                    .map_or_else(String::new, |v| v.get_name().to_string()),
+            ),
+            (Some(m), _) => m,
+            (None, Some(d)) => d.metric(),
+            (None, None) => MetricArg::TangentPlane,
+        };
+        Ok(m.metric())
+    }
+
+    /// The neighbourhood of each density estimate: `--radius` if given, else `--k`.
+    pub fn neighbourhood(&self) -> anyhow::Result<raymap::render::Neighbourhood> {
+        match self.radius {
+            None => Ok(raymap::render::Neighbourhood::nearest(self.k as usize)),
+            Some(r) if r.is_finite() && r > 0.0 => Ok(raymap::render::Neighbourhood::radius(r)),
+            Some(r) => anyhow::bail!("--radius must be a finite number of metres > 0, got {r}"),
+        }
+    }
+
     /// The ray extension in metres for a scene whose bounds have diagonal `diagonal`.
     pub fn extension(&self, diagonal: f32) -> anyhow::Result<f32> {
         match self.extension {

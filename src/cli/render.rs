@@ -101,6 +101,11 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     settings.validate()?;
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
     let extension = s.extension(scene.bounds().diagonal())?;
+    let metric = s.ray_metric()?;
+    let neighbourhood = s.neighbourhood()?;
+    if s.integrator == Integrator::Path && (s.final_gather > 0 || s.radius.is_some()) {
+        anyhow::bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
+    }
 
     let (image, stats, build_s, phases) = s.with_pool(|| {
         let t = Instant::now();
@@ -111,7 +116,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         }
         let source = match s.integrator {
             Integrator::Path => None,
-            Integrator::Raymap => Some(DensitySource::RayMap(s.metric.metric())),
+            Integrator::Raymap => Some(DensitySource::RayMap(metric)),
             Integrator::Photonmap => Some(DensitySource::PhotonMap),
         };
         let mut density = source.map(|source| {
@@ -120,9 +125,9 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
                 &DensitySettings {
                     photons: s.photon_settings(),
                     source,
-                    k: s.k as usize,
-                    caustic_k: s.k as usize,
+                    neighbourhood,
                     extension,
+                    final_gather: s.final_gather,
                 },
                 &camera,
                 &settings,

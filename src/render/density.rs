@@ -1,38 +1,94 @@
-//! Rendering by direct visualization of a density estimate — no final gathering.
-//!
-//! At the first diffuse surface a camera path reaches (through any specular chain), the
-//! pixel gets: emission seen on the way, direct light by shadow rays, caustics from the
-//! rays that reached the point through specular surfaces only, and the remaining indirect
-//! light from a density estimate over the rays of bounce ≥ 1 — gathered either by the ray
-//! map (any metric) or by a photon map over the rays' hit points (the baseline).
+//! The photon maps a density-estimation render reads: the indirect map (rays of bounce ≥ 1
+//! that are not caustic) and the caustic map (rays that left a specular surface with only
+//! specular bounces before), each gathered by the ray map or by a photon map over the
+//! rays' hit points (the baseline). The renderer lives in `density_render.rs`.
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
-
-use rayon::prelude::*;
 
 use crate::baseline::{PhotonMap, PhotonMapKind, PhotonScratch};
 use crate::color::Rgb;
 use crate::estimate::{Estimator, Kernel, irradiance};
-use crate::image::Image;
-use crate::math::{Vec2, Vec3};
+use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, RayFlags, StoredRay};
 use crate::photon::{PhotonSettings, trace_photons_with_stats};
-use crate::raymap::{KnnQuery, KnnState, Metric, Neighbor, RayMap, RayMapSettings};
-use crate::render::{
-    Bsdf, PreparedScene, RenderSettings, first_diffuse_hit, sample_light, visible_points,
+use crate::raymap::{
+    Domain, KnnQuery, KnnState, Metric, Neighbor, QueryScratch, RangeQuery, RayMap, RayMapSettings,
 };
-use crate::sampling::{CounterRng, Domain};
+use crate::render::{PreparedScene, RenderSettings, visible_points};
 use crate::scene::Camera;
 
 /// Which structure gathers the rays for density estimation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DensitySource {
-    /// The ray map, ranking rays by `metric` (tangent plane → disc estimator, segment →
-    /// half-ball, line → cylinder).
+    /// The ray map. The metric fixes the neighbourhood and so the estimator: tangent plane
+    /// → disc, segment → half-ball on the front side, line → ball (cosine-weighted, exact
+    /// for rays that cross the whole ball).
     RayMap(Metric),
-    /// A photon map over the rays' hit points (classic photon mapping).
+    /// A photon map over the rays' hit points (classic photon mapping: a ball around the
+    /// query point, disc normalisation).
     PhotonMap,
+}
+
+impl DensitySource {
+    /// The ray-map metric the source ranks by (the photon map's ball is scored like a
+    /// disc estimate over hit points).
+    fn metric(self) -> Metric {
+        match self {
+            DensitySource::RayMap(m) => m,
+            DensitySource::PhotonMap => Metric::TangentPlane,
+        }
+    }
+
+    /// The estimator matching the source's neighbourhood.
+    fn estimator(self) -> Estimator {
+        match self {
+            DensitySource::RayMap(Metric::TangentPlane) | DensitySource::PhotonMap => {
+                Estimator::Disc
+            }
+            DensitySource::RayMap(Metric::Segment) => Estimator::HalfBall,
+            DensitySource::RayMap(Metric::Line) => Estimator::Line,
+        }
+    }
+}
+
+/// The size of each density estimate's neighbourhood.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Neighbourhood {
+    /// The k nearest rays (the radius adapts to the local density).
+    Nearest {
+        /// Neighbours per indirect estimate.
+        k: usize,
+        /// Neighbours per caustic estimate.
+        caustic_k: usize,
+    },
+    /// Every ray within a fixed radius, metres.
+    Radius {
+        /// Radius of indirect estimates, metres.
+        r: f32,
+        /// Radius of caustic estimates, metres.
+        caustic_r: f32,
+    },
+}
+
+impl Neighbourhood {
+    /// `k` nearest for indirect light and half as many (at least one) for caustics, which
+    /// are sharper and deserve a smaller neighbourhood.
+    #[must_use]
+    pub fn nearest(k: usize) -> Self {
+        Neighbourhood::Nearest {
+            k,
+            caustic_k: (k / 2).max(1),
+        }
+    }
+
+    /// A fixed radius `r` (metres) for indirect light and half of it for caustics.
+    #[must_use]
+    pub fn radius(r: f32) -> Self {
+        Neighbourhood::Radius {
+            r,
+            caustic_r: 0.5 * r,
+        }
+    }
 }
 
 /// Settings of a density-estimation render.
@@ -42,25 +98,37 @@ pub struct DensitySettings {
     pub photons: PhotonSettings,
     /// The gathering structure.
     pub source: DensitySource,
-    /// Neighbours per indirect estimate.
-    pub k: usize,
-    /// Neighbours per caustic estimate.
-    pub caustic_k: usize,
-    /// Metres rays are indexed past their end (ray map only); a small positive value keeps
-    /// rays that end exactly on the query surface whatever the rounding of their plane
-    /// crossing.
+    /// Neighbourhood size of each estimate.
+    pub neighbourhood: Neighbourhood,
+    /// Metres rays are indexed past their end (ray map only). Extending rays lets queries
+    /// near a concave corner count the rays that ended on the adjacent wall just short of
+    /// the query plane; the front-side rule keeps the extended part from lighting the back
+    /// of a thin wall.
     pub extension: f32,
+    /// Gather rays per visible point (0 = direct visualization): when positive, the
+    /// indirect light at the visible point is the average over cosine-distributed gather
+    /// rays of the light leaving the first diffuse point each reaches (direct light by a
+    /// shadow ray plus the density estimates there). Caustics are still read directly.
+    pub final_gather: u32,
 }
 
-/// Time spent in each phase, seconds.
+/// Time spent in each phase, seconds, and sizes.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct DensityStats {
-    /// Photon tracing.
+    /// Photon tracing (wall clock).
     pub photon_s: f64,
-    /// Building the maps and refining them along the pixel centres.
+    /// Building the maps and refining them along the pixel centres (wall clock).
     pub tree_s: f64,
-    /// The parallel render (direct light and queries).
+    /// The parallel render: direct light, queries and everything else (wall clock).
     pub render_s: f64,
+    /// Summed over threads: time inside density queries and estimates, seconds.
+    pub query_thread_s: f64,
+    /// Summed over threads: time inside light sampling and shadow rays, seconds.
+    pub direct_thread_s: f64,
+    /// Summed over threads: the whole render, seconds (the two above are parts of it).
+    pub render_thread_s: f64,
+    /// Density estimates made (indirect and caustic, gather points included).
+    pub queries: u64,
     /// Photon paths traced.
     pub paths: usize,
     /// Rays in the indirect map.
@@ -76,27 +144,43 @@ enum Gather {
 }
 
 /// A set of rays with the structure that gathers them.
-struct DensityMap {
+pub(super) struct DensityMap {
     store: PathStore,
     gather: Gather,
+    /// k for kNN estimates, else 0.
     k: usize,
+    /// Radius for fixed-radius estimates, metres, else 0.
+    radius: f32,
 }
 
 /// Per-thread query memory.
 #[derive(Default)]
-struct Scratch {
-    knn: KnnState,
+pub(super) struct Scratch {
+    /// Coherent kNN state for the visible points of one tile.
+    coherent: KnnState,
+    /// kNN state for scattered queries (gather points).
+    scattered: KnnState,
+    range: QueryScratch,
     photons: PhotonScratch,
     found: Vec<Neighbor>,
 }
 
+/// Whether a query continues a coherent sequence (neighbouring visible points, in tile
+/// order) or stands alone (a gather ray's hit).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum QueryOrder {
+    Coherent,
+    Scattered,
+}
+
 impl DensityMap {
-    fn new(
-        store: PathStore,
-        settings: &DensitySettings,
-        bounds: crate::math::Aabb,
-        k: usize,
-    ) -> Self {
+    fn new(store: PathStore, settings: &DensitySettings, bounds: Aabb, caustic: bool) -> Self {
+        let (k, radius) = match (settings.neighbourhood, caustic) {
+            (Neighbourhood::Nearest { k, .. }, false) => (k, 0.0),
+            (Neighbourhood::Nearest { caustic_k, .. }, true) => (caustic_k, 0.0),
+            (Neighbourhood::Radius { r, .. }, false) => (0, r),
+            (Neighbourhood::Radius { caustic_r, .. }, true) => (0, caustic_r),
+        };
         let gather = match settings.source {
             DensitySource::RayMap(_) => Gather::Rays(RayMap::new(
                 &store,
@@ -110,66 +194,102 @@ impl DensityMap {
                 Gather::Photons(PhotonMap::build(&store, PhotonMapKind::default()))
             }
         };
-        DensityMap { store, gather, k }
+        DensityMap {
+            store,
+            gather,
+            k,
+            radius,
+        }
     }
 
-    fn query(&self, x: Vec3, n: Vec3, metric: Metric) -> KnnQuery {
-        KnnQuery::surface(x, n, metric, self.k)
+    fn is_empty(&self) -> bool {
+        (self.k == 0 && self.radius <= 0.0) || self.store.ray_count() == 0
+    }
+
+    /// The range query of a fixed-radius estimate at `x` with normal `n`.
+    fn range_query(&self, x: Vec3, n: Vec3, metric: Metric) -> RangeQuery {
+        let r = self.radius;
+        RangeQuery::front(match metric {
+            Metric::TangentPlane => Domain::Disc { x, n, r },
+            Metric::Segment => Domain::Hemisphere { x, n, r },
+            Metric::Line => Domain::Sphere { x, r },
+        })
     }
 
     /// Refines a ray map lazily around `x` (no-op for photon maps).
     fn warm(&mut self, x: Vec3, n: Vec3, metric: Metric, scratch: &mut Scratch) {
-        let q = self.query(x, n, metric);
-        if let Gather::Rays(map) = &mut self.gather {
-            map.knn(&self.store, &q, &mut scratch.knn, &mut scratch.found);
+        if self.is_empty() {
+            return;
+        }
+        let range = self.range_query(x, n, metric);
+        let Gather::Rays(map) = &mut self.gather else {
+            return;
+        };
+        if self.k > 0 {
+            let q = KnnQuery::surface(x, n, metric, self.k);
+            map.knn_coherent(&self.store, &q, &mut scratch.coherent, &mut scratch.found);
+        } else {
+            map.range(&self.store, &range, &mut scratch.range, &mut scratch.found);
         }
     }
 
-    /// Irradiance at `x` (normal `n` on the side the light is gathered from), W·m⁻².
-    fn irradiance(&self, x: Vec3, n: Vec3, source: DensitySource, scratch: &mut Scratch) -> Rgb {
-        if self.k == 0 || self.store.ray_count() == 0 {
+    /// Irradiance at `x` (unit normal `n` on the side the light is gathered from), W·m⁻².
+    pub(super) fn irradiance(
+        &self,
+        x: Vec3,
+        n: Vec3,
+        source: DensitySource,
+        order: QueryOrder,
+        scratch: &mut Scratch,
+    ) -> Rgb {
+        if self.is_empty() {
             return Rgb::BLACK;
         }
-        let (metric, estimator) = match source {
-            DensitySource::RayMap(m) => (
-                m,
-                match m {
-                    Metric::TangentPlane => Estimator::Disc,
-                    Metric::Segment => Estimator::HalfBall,
-                    Metric::Line => Estimator::Line,
-                },
-            ),
-            DensitySource::PhotonMap => (Metric::TangentPlane, Estimator::Disc),
-        };
-        let q = self.query(x, n, metric);
-        match &self.gather {
-            Gather::Rays(map) => {
-                map.knn_frozen(&self.store, &q, &mut scratch.knn, &mut scratch.found)
+        let metric = source.metric();
+        let r = if self.k > 0 {
+            let q = KnnQuery::surface(x, n, metric, self.k);
+            match (&self.gather, order) {
+                (Gather::Rays(map), QueryOrder::Coherent) => map.knn_coherent_frozen(
+                    &self.store,
+                    &q,
+                    &mut scratch.coherent,
+                    &mut scratch.found,
+                ),
+                (Gather::Rays(map), QueryOrder::Scattered) => {
+                    map.knn_frozen(&self.store, &q, &mut scratch.scattered, &mut scratch.found);
+                }
+                (Gather::Photons(map), _) => map.knn(&q, &mut scratch.photons, &mut scratch.found),
             }
-            Gather::Photons(map) => map.knn(&q, &mut scratch.photons, &mut scratch.found),
-        }
-        let Some(r) = scratch
-            .found
-            .last()
-            .map(|nb| nb.distance)
-            .filter(|&r| r > 0.0)
-        else {
-            return Rgb::BLACK;
+            // With fewer than k rays in reach the neighbourhood is the k-th's radius all
+            // the same: the last found ray bounds it.
+            match scratch.found.last() {
+                Some(nb) if nb.distance > 0.0 => nb.distance,
+                _ => return Rgb::BLACK,
+            }
+        } else {
+            match &self.gather {
+                Gather::Rays(map) => {
+                    let q = self.range_query(x, n, metric);
+                    map.range_frozen(&self.store, &q, &mut scratch.range, &mut scratch.found);
+                }
+                Gather::Photons(map) => map.range(x, n, self.radius, true, &mut scratch.found),
+            }
+            self.radius
         };
         let rays = scratch
             .found
             .iter()
             .filter_map(|nb| self.store.ray(nb.key).map(|ray| (ray, nb.distance)));
-        irradiance(rays, x, n, r, estimator, Kernel::Box)
+        irradiance(rays, x, n, r, source.estimator(), Kernel::Box)
     }
 }
 
 /// The photon maps of a scene, ready for frozen (parallel) queries.
 pub struct DensityMaps {
-    global: DensityMap,
-    caustic: DensityMap,
-    settings: DensitySettings,
-    stats: DensityStats,
+    pub(super) global: DensityMap,
+    pub(super) caustic: DensityMap,
+    pub(super) settings: DensitySettings,
+    pub(super) stats: DensityStats,
 }
 
 fn is_caustic(r: &StoredRay) -> bool {
@@ -189,25 +309,40 @@ impl DensityMaps {
         let t = Instant::now();
         let (store, pstats) = trace_photons_with_stats(scene, &settings.photons);
         let photon_s = t.elapsed().as_secs_f64();
+        let mut maps = Self::from_store(scene, &store, settings, camera, render);
+        maps.stats.photon_s = photon_s;
+        maps.stats.paths = pstats.paths as usize;
+        maps
+    }
+
+    /// Builds the maps over the rays of an existing photon `store` (traced in `scene` with
+    /// `settings.photons`), refined along the visible points of `camera`'s pixel centres.
+    #[must_use]
+    pub fn from_store(
+        scene: &PreparedScene,
+        store: &PathStore,
+        settings: &DensitySettings,
+        camera: &Camera,
+        render: &RenderSettings,
+    ) -> Self {
         let t = Instant::now();
         let bounds = RayMap::root_box_for(scene.scene.bounds(), settings.extension);
         let global = store.subset(|r| r.bounce >= 1 && !is_caustic(r));
         let caustic = store.subset(is_caustic);
-        drop(store);
         let mut maps = DensityMaps {
             stats: DensityStats {
-                paths: pstats.paths as usize,
+                paths: store.path_count(),
                 global_rays: global.ray_count(),
                 caustic_rays: caustic.ray_count(),
-                photon_s,
                 ..Default::default()
             },
-            global: DensityMap::new(global, settings, bounds, settings.k),
-            caustic: DensityMap::new(caustic, settings, bounds, settings.caustic_k),
+            global: DensityMap::new(global, settings, bounds, false),
+            caustic: DensityMap::new(caustic, settings, bounds, true),
             settings: *settings,
         };
         // Refine the lazy trees where the camera looks, in tile order (sequentially: the
-        // render then queries them read-only in parallel).
+        // render then queries them read-only in parallel). Gather points are not known in
+        // advance; their queries scan the leaves they reach unsplit.
         if let DensitySource::RayMap(metric) = settings.source {
             let mut scratch = Scratch::default();
             for (_, v) in visible_points(scene, camera, render.width, render.height, render.seed) {
@@ -225,107 +360,15 @@ impl DensityMaps {
     pub fn stats(&self) -> &DensityStats {
         &self.stats
     }
+
+    /// The settings the maps were built with.
+    #[must_use]
+    pub fn settings(&self) -> &DensitySettings {
+        &self.settings
+    }
 }
 
 /// `ng` flipped to the side of `wo`.
-fn front_normal(ng: Vec3, wo: Vec3) -> Vec3 {
+pub(super) fn front_normal(ng: Vec3, wo: Vec3) -> Vec3 {
     if ng.dot(wo) >= 0.0 { ng } else { -ng }
-}
-
-/// Renders `scene` by direct visualization of `maps`. Pixel samples are seeded per
-/// (seed, pixel, sample) and tiles are independent, so the image does not depend on the
-/// thread count.
-#[must_use]
-pub fn render_density(
-    scene: &PreparedScene,
-    maps: &mut DensityMaps,
-    camera: &Camera,
-    settings: &RenderSettings,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Image {
-    let start = Instant::now();
-    let (w, h) = (settings.width, settings.height);
-    let done = AtomicU64::new(0);
-    let maps_ref = &*maps;
-    let rows: Vec<Vec<[f32; 3]>> = (0..h)
-        .into_par_iter()
-        .map_init(Scratch::default, |scratch, y| {
-            let row: Vec<[f32; 3]> = (0..w)
-                .map(|x| {
-                    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
-                    let mut sum = Rgb::BLACK;
-                    for s in 0..settings.spp {
-                        let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
-                        let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
-                        let l = sample_radiance(
-                            scene,
-                            maps_ref,
-                            camera.generate_ray(film, w, h),
-                            settings,
-                            &mut rng,
-                            scratch,
-                        );
-                        if l.is_finite() {
-                            sum += l;
-                        }
-                    }
-                    (sum / settings.spp as f32).0
-                })
-                .collect();
-            progress(done.fetch_add(u64::from(w), Ordering::Relaxed) + u64::from(w));
-            row
-        })
-        .collect();
-    let mut image = Image::new(w as usize, h as usize);
-    for (y, row) in rows.into_iter().enumerate() {
-        for (x, p) in row.into_iter().enumerate() {
-            image.set(x, y, p);
-        }
-    }
-    maps.stats.render_s = start.elapsed().as_secs_f64();
-    image
-}
-
-/// Radiance along one camera ray, W·sr⁻¹·m⁻².
-fn sample_radiance(
-    scene: &PreparedScene,
-    maps: &DensityMaps,
-    ray: crate::math::Ray,
-    settings: &RenderSettings,
-    rng: &mut CounterRng,
-    scratch: &mut Scratch,
-) -> Rgb {
-    // Scattering events so far: the specular chain, then the visible point itself.
-    let min = settings.min_scatter;
-    let (vp, emitted) =
-        first_diffuse_hit(scene, ray, settings.max_depth.saturating_sub(1), min, rng);
-    let Some(vp) = vp else {
-        return emitted;
-    };
-    let material = &scene.scene.materials[vp.si.material as usize];
-    let bsdf = Bsdf::new(&scene.scene, material, &vp.si);
-    let mut l = emitted;
-    // Direct light by a shadow ray (light sampling only: emission found by BSDF sampling
-    // belongs to the photon estimates' bounce-0 rays, which are left out of the maps).
-    let direct_counted = vp.specular_bounces + 1 >= min;
-    if let Some(ls) =
-        sample_light(scene, vp.si.p, rng.next_f32(), rng.next_2d()).filter(|_| direct_counted)
-    {
-        let f = bsdf.eval(vp.wo, ls.wi);
-        let cos = bsdf.side_normal(vp.wo).dot(ls.wi);
-        if !f.is_black() && cos > 0.0 && scene.unoccluded(vp.si.p, vp.si.ng, &ls) {
-            l += vp.throughput * f * ls.li * (cos / ls.pdf);
-        }
-    }
-    // Caustics and indirect light from the density estimates (Lambertian lobe: f is the
-    // same for every incident direction on the front side).
-    let n = front_normal(vp.si.ng, vp.wo);
-    let f = bsdf.eval(vp.wo, vp.wo);
-    let e = maps
-        .global
-        .irradiance(vp.si.p, n, maps.settings.source, scratch)
-        + maps
-            .caustic
-            .irradiance(vp.si.p, n, maps.settings.source, scratch);
-    l + vp.throughput * f * e
 }

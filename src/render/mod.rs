@@ -7,6 +7,7 @@
 
 mod bsdf;
 mod density;
+mod density_render;
 mod direct;
 mod film;
 mod path;
@@ -14,7 +15,8 @@ mod prepared;
 mod visible;
 
 pub use bsdf::{Bsdf, BsdfSample, TransportMode};
-pub use density::{DensityMaps, DensitySettings, DensitySource, DensityStats, render_density};
+pub use density::{DensityMaps, DensitySettings, DensitySource, DensityStats, Neighbourhood};
+pub use density_render::render_density;
 pub use direct::{LightSample, sample_light};
 pub use film::{RenderSettings, RenderStats, render_image};
 pub use path::PathTracer;
