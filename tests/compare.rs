@@ -291,3 +291,32 @@ fn rewritten_reference_compares_equal_and_keeps_band() {
         (256, 256)
     );
 }
+
+/// Our geometry AOV of the reference scene gives nearly the reference's own edge band
+/// (`../shared/reference`, skipped when absent).
+#[test]
+fn geometry_aov_reproduces_the_reference_edge_band() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/cornell_box");
+    if !dir.join("aov.exr").is_file() {
+        eprintln!("skipping: {} not found", dir.display());
+        return;
+    }
+    let reference = raymap::image::Aov::read(&dir.join("aov.exr")).unwrap();
+    let scene = raymap::load::load_scene(&dir.join("scene.gltf"), &Default::default()).unwrap();
+    let camera = scene.camera_or_default(None, 1.0).unwrap();
+    let scene = raymap::render::PreparedScene::new(scene);
+    let (w, h) = (reference.width, reference.height);
+    let ours = raymap::render::geometry_aov(&scene, &camera, w as u32, h as u32);
+    let ours = raymap::image::Aov::from_channels(Path::new("ours"), w, h, ours).unwrap();
+    let a = raymap::image::edge_band(&reference, 3);
+    let b = raymap::image::edge_band(&ours, 3);
+    let both = a.iter().zip(&b).filter(|(x, y)| **x && **y).count();
+    let either = a.iter().zip(&b).filter(|(x, y)| **x || **y).count();
+    let iou = both as f64 / either as f64;
+    eprintln!(
+        "edge band: reference {} px, ours {} px, intersection over union {iou:.3}",
+        a.iter().filter(|x| **x).count(),
+        b.iter().filter(|x| **x).count()
+    );
+    assert!(iou > 0.9, "intersection over union {iou}");
+}

@@ -20,6 +20,13 @@ pub struct CompareArgs {
     /// ε in the relative-MSE denominator (r² + ε).
     #[arg(long, default_value_t = 0.01)]
     eps: f64,
+    /// Also write a false-colour PNG of the signed relative luminance error (red: the
+    /// candidate is brighter, blue: darker).
+    #[arg(long)]
+    error_map: Option<PathBuf>,
+    /// Relative error shown at full intensity in the error map.
+    #[arg(long, default_value_t = 0.5)]
+    error_scale: f64,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -29,8 +36,21 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     if a.eps.is_nan() || a.eps <= 0.0 {
         anyhow::bail!("--eps must be > 0");
     }
+    if !(a.error_scale.is_finite() && a.error_scale > 0.0) {
+        anyhow::bail!("--error-scale must be a finite number > 0");
+    }
+    if let Some(p) = &a.error_map {
+        raymap::image::check_output_path(p)?;
+    }
     let r =
         raymap::image::compare_files(&a.candidate, &a.reference, a.aov.as_deref(), a.band, a.eps)?;
+    if let Some(p) = &a.error_map {
+        let candidate = raymap::image::read_exr(&a.candidate)?;
+        let reference = raymap::image::read_exr(&a.reference)?;
+        let map = raymap::image::error_map(&candidate, &reference, a.error_scale, a.eps);
+        raymap::image::write_image(p, &map, &raymap::image::ToneMapOptions::default())
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
     if a.json {
         println!(
             "{}",

@@ -32,7 +32,8 @@ pub struct RenderArgs {
     tonemap: ToneMapArg,
     /// Write only one component of the light: `indirect` = what reached the camera after
     /// two or more scattering events (no emission seen directly or through one bounce, no
-    /// direct lighting at the first vertex).
+    /// direct lighting at the first vertex); or `geometry` = the geometry AOV (depth, P, N,
+    /// shape channels at pixel centres, .exr only) that `raymap compare --aov` reads.
     #[arg(long, value_enum)]
     aov: Option<AovArg>,
     /// Print a JSON summary (timings, settings) on stdout.
@@ -44,6 +45,8 @@ pub struct RenderArgs {
 enum AovArg {
     /// Light after two or more scattering events.
     Indirect,
+    /// Depth, position, normal and instance at pixel centres (no lighting).
+    Geometry,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -96,6 +99,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         min_scatter: match a.aov {
             None => 0,
             Some(AovArg::Indirect) => 2,
+            Some(AovArg::Geometry) => 0,
         },
     };
     settings.validate()?;
@@ -105,6 +109,34 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let neighbourhood = s.neighbourhood()?;
     if s.integrator == Integrator::Path && (s.final_gather > 0 || s.radius.is_some()) {
         anyhow::bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
+    }
+
+    if matches!(a.aov, Some(AovArg::Geometry)) {
+        let is_exr = a
+            .output
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+        if !is_exr {
+            anyhow::bail!(
+                "{}: --aov geometry writes named float channels, which need an .exr output",
+                a.output.display()
+            );
+        }
+        let channels = s.with_pool(|| {
+            let prepared = PreparedScene::new(scene);
+            raymap::render::geometry_aov(&prepared, &camera, settings.width, settings.height)
+        })?;
+        raymap::image::write_channels_exr(
+            &a.output,
+            settings.width as usize,
+            settings.height as usize,
+            &channels,
+        )
+        .with_context(|| format!("writing {}", a.output.display()))?;
+        if !s.quiet {
+            eprintln!("geometry AOV -> {}", a.output.display());
+        }
+        return Ok(());
     }
 
     let (image, stats, build_s, phases) = s.with_pool(|| {

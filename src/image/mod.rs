@@ -8,16 +8,20 @@ mod atomic;
 pub mod compare;
 pub mod edge;
 mod error;
+mod error_map;
 pub mod read;
 pub mod tonemap;
 pub mod write;
+mod write_channels;
 
 pub use compare::{Comparison, FileComparison, RegionMetrics, Regions, compare, compare_files};
 pub use edge::{Aov, aov_beside, dilate, edge_band, edge_pixels};
 pub use error::ImageError;
+pub use error_map::error_map;
 pub use read::{Channels, read_exr, read_exr_channels};
 pub use tonemap::{ToneMap, ToneMapOptions};
 pub use write::{check_output_path, write_image};
+pub use write_channels::write_channels_exr;
 
 /// Rec.709 / sRGB luminance weights for linear R, G, B.
 pub const LUMINANCE_WEIGHTS: [f64; 3] = [0.2126, 0.7152, 0.0722];

@@ -10,6 +10,7 @@ mod density;
 mod density_render;
 mod direct;
 mod film;
+mod geometry_aov;
 mod path;
 mod prepared;
 mod visible;
@@ -19,6 +20,7 @@ pub use density::{DensityMaps, DensitySettings, DensitySource, DensityStats, Nei
 pub use density_render::render_density;
 pub use direct::{LightSample, sample_light};
 pub use film::{RenderSettings, RenderStats, render_image};
+pub use geometry_aov::geometry_aov;
 pub use path::PathTracer;
 pub use prepared::PreparedScene;
 pub use visible::{VisiblePoint, first_diffuse_hit, pixels_in_tile_order, visible_points};
