@@ -180,6 +180,29 @@ fn icosphere(radius: f64, subdivisions: u32) -> Geometry {
 
 /// Torus around the +Y axis (ring in the XZ plane) with major radius `major` and tube
 /// radius `minor`; `nu` segments around the ring, `nv` around the tube; smooth normals.
+/// The unit cube [−½, ½]³ with flat faces, counter-clockwise seen from outside (scale it
+/// with the node transform).
+fn cube() -> Geometry {
+    let mut g = Geometry::default();
+    for axis in 0..3 {
+        for sign in [-1.0, 1.0] {
+            let mut n = DVec3::ZERO;
+            n[axis] = sign;
+            // u × v = n keeps the quad counter-clockwise seen from outside.
+            let mut u = DVec3::ZERO;
+            u[(axis + 1) % 3] = 1.0;
+            let v = n.cross(u);
+            let c = 0.5 * n;
+            let b = g.positions.len() as u32;
+            for (du, dv) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+                g.push_vertex(c + du * u + dv * v, n);
+            }
+            g.indices.extend_from_slice(&[b, b + 1, b + 2, b, b + 2, b + 3]);
+        }
+    }
+    g
+}
+
 fn torus(major: f64, minor: f64, nu: u32, nv: u32) -> Geometry {
     let mut g = Geometry::default();
     for i in 0..nu {
@@ -994,6 +1017,30 @@ fn cornell_glass() -> Built {
     }
 }
 
+/// The Cornell box without its blocks, with two thin floating shelves and a floating cube:
+/// surfaces that end in mid-air, whose convex edges have nothing beyond them.
+fn cornell_shelves() -> Built {
+    let mut doc = Doc::default();
+    let mut roots = cornell_shell(&mut doc, false);
+    let white = doc.material(diffuse("shelf_white", [0.8, 0.8, 0.8]));
+    let prim = doc.push_geometry("cube", &cube(), IndexType::Smallest, 0.99);
+    let mesh = doc.mesh("cube", &[(prim, white)]);
+    for (name, t, s) in [
+        ("low_shelf", [-0.07, 0.09, -0.28], [0.26, 0.012, 0.20]),
+        ("high_shelf", [0.10, 0.43, -0.25], [0.18, 0.012, 0.14]),
+        ("floating_cube", [0.12, 0.16, -0.18], [0.09, 0.09, 0.09]),
+    ] {
+        roots.push(doc.mesh_node(name, mesh, Trs::at(t).scale3(s)));
+    }
+    roots.push(cornell_camera(&mut doc));
+    Built {
+        doc,
+        name: "cornell_shelves",
+        roots,
+        extensions: vec!["KHR_materials_emissive_strength"],
+    }
+}
+
 fn large_room() -> Built {
     let mut doc = Doc::default();
     let mut roots = Vec::new();
@@ -1243,9 +1290,10 @@ type SceneSpec = (&'static str, fn() -> Built, bool);
 
 fn run(dir: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let scenes: [SceneSpec; 3] = [
+    let scenes: [SceneSpec; 4] = [
         ("cornell-box.gltf", cornell_box, false),
         ("cornell-glass.gltf", cornell_glass, false),
+        ("cornell-shelves.gltf", cornell_shelves, false),
         ("large-room.glb", large_room, true),
     ];
     for (file, build, binary) in scenes {
