@@ -197,7 +197,8 @@ fn cube() -> Geometry {
             for (du, dv) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
                 g.push_vertex(c + du * u + dv * v, n);
             }
-            g.indices.extend_from_slice(&[b, b + 1, b + 2, b, b + 2, b + 3]);
+            g.indices
+                .extend_from_slice(&[b, b + 1, b + 2, b, b + 2, b + 3]);
         }
     }
     g

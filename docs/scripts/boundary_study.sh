@@ -1,33 +1,62 @@
 #!/usr/bin/env bash
-# Reproduces the figures of docs/results.md on the reference Cornell box.
-# Usage: docs/scripts/boundary_study.sh OUT_DIR   (needs ../shared/reference beside the checkout)
+# Reproduces the figures of docs/results.md.
+# Usage: docs/scripts/boundary_study.sh OUT_DIR [cornell|shelves|all]
+# The Cornell box is compared with the independent reference in ../shared/reference; the
+# shelves scene with our path tracer at 1024 spp (rendered into OUT_DIR/shelves-ref once).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 out=${1:?output directory}
+which=${2:-all}
 mkdir -p "$out"
-ref=../shared/reference/cornell_box
 cargo build --release --quiet
-rm_=target/release/raymap
+bin=target/release/raymap
 common=(--width 256 --height 256 --spp 4 --seed 7 --quiet --json)
 
-run() { # name, extra args...
-  local name=$1; shift
+run() { # scene, reference dir, name, extra args...
+  local scene=$1 ref=$2 name=$3; shift 3
+  # Resumable: finished renders are not made again.
   for aov in total indirect; do
+    [ -f "$out/$name.$aov.compare.json" ] && continue
     local flag=(); [ "$aov" = indirect ] && flag=(--aov indirect)
-    "$rm_" render "$ref/scene.gltf" "${common[@]}" "${flag[@]}" "$@" -o "$out/$name.$aov.exr" > "$out/$name.$aov.render.json"
-    "$rm_" compare "$out/$name.$aov.exr" "$ref/$aov.exr" --aov "$ref/aov.exr" --json \
-      --error-map "$out/$name.$aov.error.png" --error-scale 0.25 > "$out/$name.$aov.compare.json"
+    "$bin" render "$scene" "${common[@]}" "${flag[@]}" "$@" -o "$out/$name.$aov.exr" > "$out/$name.$aov.render.json"
+    "$bin" compare "$out/$name.$aov.exr" "$ref/$aov.exr" --aov "$ref/aov.exr" --json \
+      --error-map "$out/$name.$aov.error.png" --error-scale 0.5 > "$out/$name.$aov.compare.json"
   done
+  [ -f "$out/$name.png" ] || "$bin" render "$scene" "${common[@]}" "$@" -o "$out/$name.png" > /dev/null
   echo "$name done" >&2
 }
 
-# Boundary bias at equal photon count and k.
-run raymap-disc --integrator raymap --domain disc --photons 200000 --k 50
-run raymap-hemisphere --integrator raymap --domain hemisphere --photons 200000 --k 50
-run photonmap --integrator photonmap --photons 200000 --k 50
-run photonmap-fg16 --integrator photonmap --final-gather 16 --photons 200000 --k 50
-run raymap-fg16 --integrator raymap --final-gather 16 --photons 200000 --k 50
-# Convergence with the photon count.
-for n in 50000 800000; do run raymap-disc-$n --integrator raymap --photons $n --k 50; done
-# Ray extension past the end point.
-for e in 0 0.001 0.005 0.01 0.02 0.05; do run raymap-ext-$e --integrator raymap --photons 200000 --k 50 --extension $e; done
+methods() { # scene, reference dir, prefix
+  local s=$1 r=$2 p=$3
+  run "$s" "$r" "$p-raymap-disc" --integrator raymap --domain disc --photons 200000 --k 50
+  run "$s" "$r" "$p-raymap-hemisphere" --integrator raymap --domain hemisphere --photons 200000 --k 50
+  run "$s" "$r" "$p-photonmap" --integrator photonmap --photons 200000 --k 50
+  run "$s" "$r" "$p-photonmap-fg16" --integrator photonmap --final-gather 16 --photons 200000 --k 50
+  run "$s" "$r" "$p-raymap-fg16" --integrator raymap --final-gather 16 --photons 200000 --k 50
+}
+
+if [ "$which" = cornell ] || [ "$which" = all ]; then
+  ref=../shared/reference/cornell_box
+  methods "$ref/scene.gltf" "$ref" cornell
+  # Convergence with the photon count.
+  for n in 50000 800000; do
+    run "$ref/scene.gltf" "$ref" "cornell-raymap-disc-$n" --integrator raymap --photons $n --k 50
+  done
+  # Rays indexed past their end point.
+  for e in 0 0.001 0.005 0.01 0.02 0.05; do
+    run "$ref/scene.gltf" "$ref" "cornell-raymap-ext-$e" --integrator raymap --photons 200000 --k 50 --extension $e
+  done
+fi
+
+if [ "$which" = shelves ] || [ "$which" = all ]; then
+  scene=scenes/cornell-shelves.gltf
+  ref=$out/shelves-ref
+  mkdir -p "$ref"
+  for aov in total indirect; do
+    flag=(); [ "$aov" = indirect ] && flag=(--aov indirect)
+    [ -f "$ref/$aov.exr" ] || "$bin" render "$scene" --integrator path --width 256 --height 256 \
+      --spp 1024 --seed 11 "${flag[@]}" --quiet -o "$ref/$aov.exr"
+  done
+  [ -f "$ref/aov.exr" ] || "$bin" render "$scene" --aov geometry --width 256 --height 256 --quiet -o "$ref/aov.exr"
+  methods "$scene" "$ref" shelves
+fi

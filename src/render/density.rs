@@ -181,15 +181,17 @@ impl DensityMap {
             (Neighbourhood::Radius { r, .. }, false) => (0, r),
             (Neighbourhood::Radius { caustic_r, .. }, true) => (0, caustic_r),
         };
+        let map_settings = RayMapSettings {
+            extension: settings.extension,
+            ..RayMapSettings::DEFAULT
+        };
         let gather = match settings.source {
-            DensitySource::RayMap(_) => Gather::Rays(RayMap::new(
-                &store,
-                bounds,
-                RayMapSettings {
-                    extension: settings.extension,
-                    ..RayMapSettings::DEFAULT
-                },
-            )),
+            // Gather rays land anywhere, where a lazy tree would still be one big leaf:
+            // with final gathering the whole tree is built up front.
+            DensitySource::RayMap(_) if settings.final_gather > 0 => {
+                Gather::Rays(RayMap::build_eager(&store, bounds, map_settings))
+            }
+            DensitySource::RayMap(_) => Gather::Rays(RayMap::new(&store, bounds, map_settings)),
             DensitySource::PhotonMap => {
                 Gather::Photons(PhotonMap::build(&store, PhotonMapKind::default()))
             }

@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""Prints the tables of docs/results.md from the JSON files boundary_study.sh writes.
+
+Usage: docs/scripts/summarise_study.py OUT_DIR
+"""
+import json
+import pathlib
+import sys
+
+out = pathlib.Path(sys.argv[1])
+
+
+def load(name, aov):
+    c = out / f"{name}.{aov}.compare.json"
+    r = out / f"{name}.{aov}.render.json"
+    if not c.exists():
+        return None
+    return json.loads(c.read_text()), json.loads(r.read_text())
+
+
+def row(label, name):
+    cells = [label]
+    for aov in ("indirect", "total"):
+        got = load(name, aov)
+        if got is None:
+            return None
+        c, _ = got
+        reg = c["regions"]
+        cells += [
+            f"{reg['all']['rel_mse']:.5f}",
+            f"{reg['edge']['rel_mse']:.5f}",
+            f"{reg['edge']['lum_ratio']:.3f}",
+            f"{reg['non_edge']['lum_ratio']:.3f}",
+        ]
+    _, r = load(name, "total")
+    ph = r["phases"]
+    cells += [f"{ph['photon_s']:.2f}", f"{ph['tree_s']:.2f}", f"{ph['render_s']:.2f}"]
+    return "| " + " | ".join(cells) + " |"
+
+
+head = (
+    "| method | indirect rel_mse | edge rel_mse | edge lum | non-edge lum "
+    "| total rel_mse | edge rel_mse | edge lum | non-edge lum | photons s | tree s | render s |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+methods = [
+    ("ray map, disc", "raymap-disc"),
+    ("ray map, half-ball", "raymap-hemisphere"),
+    ("photon map", "photonmap"),
+    ("photon map + final gather 16", "photonmap-fg16"),
+    ("ray map + final gather 16", "raymap-fg16"),
+]
+for scene in ("cornell", "shelves"):
+    rows = [row(label, f"{scene}-{name}") for label, name in methods]
+    rows = [r for r in rows if r]
+    if rows:
+        print(f"\n### {scene}\n\n{head}")
+        print("\n".join(rows))
+
+rows = [row(f"{n} photons", f"cornell-raymap-disc-{n}") for n in (50000, 800000)]
+rows.insert(1, row("200000 photons", "cornell-raymap-disc"))
+rows = [r for r in rows if r]
+if rows:
+    print(f"\n### photon count (ray map, disc, k = 50)\n\n{head}")
+    print("\n".join(rows))
+
+rows = [row(f"extension {e} m", f"cornell-raymap-ext-{e}") for e in ("0", "0.001", "0.005", "0.01", "0.02", "0.05")]
+rows = [r for r in rows if r]
+if rows:
+    print(f"\n### extension (ray map, disc, 200k photons, k = 50)\n\n{head}")
+    print("\n".join(rows))
