@@ -491,6 +491,13 @@ impl<'a> BufferSet<'a> {
         Ok(v.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])).collect())
     }
 
+    /// Reads a SCALAR, VEC2, VEC3 or VEC4 accessor as f32 (normalized integers mapped as
+    /// glTF specifies); returns the numbers and the components per element.
+    pub(crate) fn read_floats(&self, ai: usize, what: &str) -> Result<(Vec<f32>, usize)> {
+        let (values, n, _) = self.read_numbers(ai, what, |v| v as f32)?;
+        Ok((values, n))
+    }
+
     /// Reads a SCALAR accessor as f32 (animation key times).
     pub(crate) fn read_scalar(&self, ai: usize, what: &str) -> Result<Vec<f32>> {
         self.read_f32(ai, Type::Scalar, what)

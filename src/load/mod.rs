@@ -21,7 +21,12 @@
 //!   node occurrence with a mesh; perspective cameras (looking down the node's −Z, scale
 //!   removed); `KHR_lights_punctual` lights, `color × intensity` taken as W·sr⁻¹ (point,
 //!   spot) or W·m⁻² (directional), pointing along the node's −Z.
-//! - **Animations**: counted only (see [`SceneInfo`]).
+//! - **Node hierarchy**: kept in [`Scene::graph`] (local transforms, and what each node
+//!   places), so that animation can recompute world transforms.
+//! - **Animations**: every glTF animation's channels, decoded from their accessors into
+//!   [`Scene::animations`] and summarised in [`SceneInfo`]; they are validated and played
+//!   by `crate::anim`. An animation whose data cannot be decoded still lets the scene load
+//!   (with a warning); playing it is an error.
 //!
 //! Non-fatal problems (skipped primitives, orthographic cameras, dropped degenerate
 //! triangles, ignored extensions) are listed in [`SceneInfo::warnings`].
@@ -190,6 +195,8 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         textures,
         punctual_lights: placed.lights,
         cameras: placed.cameras,
+        graph: placed.graph,
+        animations: anims.stored,
         info: SceneInfo::default(),
     };
     scene.info = SceneInfo {
@@ -210,6 +217,7 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         animations: anims.animations,
         channels: anims.channels,
         animation_time_range: anims.time_range,
+        animation_names: scene.animations.iter().map(|a| a.name.clone()).collect(),
         warnings,
     };
     Ok(scene)

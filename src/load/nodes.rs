@@ -12,7 +12,10 @@ use super::{Ctx, label, mesh};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::math::{Affine3A, Mat3, Mat4, Quat, Vec3};
-use crate::scene::{Camera, Instance, Light, Mesh};
+use crate::scene::{
+    Camera, Instance, Light, LightSource, LocalTransform, Mesh, SceneGraph, SceneNode, light_pose,
+    rigid_part,
+};
 
 /// Deepest node nesting accepted (guards against cycles and stack exhaustion).
 pub(crate) const MAX_DEPTH: usize = 256;
@@ -38,6 +41,8 @@ pub(crate) struct Placed {
     pub lights: Vec<Light>,
     /// True when some primitive uses the default material.
     pub uses_default_material: bool,
+    /// The node occurrences visited, with what each placed.
+    pub graph: SceneGraph,
 }
 
 /// Traversal state.
@@ -49,15 +54,21 @@ struct Walk<'p> {
     visits: usize,
 }
 
+/// The local transform of a node as the file gives it: its matrix, or T, R, S.
+fn local_of(node: &json::Node) -> LocalTransform {
+    if let Some(m) = node.matrix {
+        return LocalTransform::Matrix(Mat4::from_cols_array(&m));
+    }
+    LocalTransform::Trs {
+        translation: Vec3::from(node.translation.unwrap_or([0.0; 3])),
+        rotation: Quat::from_array(node.rotation.map_or([0.0, 0.0, 0.0, 1.0], |q| q.0)),
+        scale: Vec3::from(node.scale.unwrap_or([1.0; 3])),
+    }
+}
+
 /// The local transform of a node: its matrix, or T × R × S with the rotation normalized.
 fn local_transform(node: &json::Node) -> Mat4 {
-    if let Some(m) = node.matrix {
-        return Mat4::from_cols_array(&m);
-    }
-    let t = Vec3::from(node.translation.unwrap_or([0.0; 3]));
-    let r = Quat::from_array(node.rotation.map_or([0.0, 0.0, 0.0, 1.0], |q| q.0)).normalize();
-    let s = Vec3::from(node.scale.unwrap_or([1.0; 3]));
-    Mat4::from_scale_rotation_translation(s, r, t)
+    local_of(node).to_mat4()
 }
 
 /// Places every node of scene `scene_index` (with its descendants).
@@ -79,16 +90,18 @@ pub(crate) fn place_scene(
         visits: 0,
     };
     for n in &scene.nodes {
-        visit(ctx, &mut walk, n.value(), Mat4::IDENTITY, 0)?;
+        visit(ctx, &mut walk, n.value(), None, Mat4::IDENTITY, 0)?;
     }
     Ok(placed)
 }
 
-/// Visits node `ni` under `parent` (world from parent), depth first, children in order.
+/// Visits node `ni` under occurrence `parent_node` with world transform `parent` (world
+/// from parent), depth first, children in order.
 fn visit(
     ctx: &mut Ctx<'_>,
     walk: &mut Walk<'_>,
     ni: usize,
+    parent_node: Option<usize>,
     parent: Mat4,
     depth: usize,
 ) -> Result<()> {
@@ -126,6 +139,18 @@ fn visit(
             )));
         }
     }
+    // Record the occurrence; what it places is attached below.
+    let gi = walk.placed.graph.nodes.len();
+    walk.placed.graph.nodes.push(SceneNode {
+        name: display_name.clone(),
+        gltf_index: ni,
+        parent: parent_node,
+        local: local_of(node),
+        world,
+        instances: Vec::new(),
+        lights: Vec::new(),
+        cameras: Vec::new(),
+    });
     if node.skin.is_some() {
         ctx.warnings.push(format!(
             "{name}: skinning is not supported; the mesh is shown unskinned"
@@ -165,6 +190,9 @@ fn visit(
             }
         };
         if let Some(mesh) = mesh_index {
+            walk.placed.graph.nodes[gi]
+                .instances
+                .push(walk.placed.instances.len());
             walk.placed
                 .instances
                 .push(Instance::new(display_name.clone(), ni, mesh, world_affine));
@@ -172,15 +200,22 @@ fn visit(
     }
     // Place the camera.
     if let Some(c) = node.camera {
+        let before = walk.placed.cameras.len();
         place_camera(ctx, walk, c.value(), &name, &display_name, world_affine)?;
+        if walk.placed.cameras.len() > before {
+            walk.placed.graph.nodes[gi].cameras.push(before);
+        }
     }
     // Place the light.
     if let Some(li) = light_of(node) {
-        place_light(ctx, walk, li, &name, display_name, world_affine)?;
+        walk.placed.graph.nodes[gi]
+            .lights
+            .push(walk.placed.lights.len());
+        place_light(ctx, walk, li, &name, display_name, world_affine, gi)?;
     }
     // Recurse into the children.
     for child in node.children.iter().flatten() {
-        visit(ctx, walk, child.value(), world, depth + 1)?;
+        visit(ctx, walk, child.value(), Some(gi), world, depth + 1)?;
     }
     Ok(())
 }
@@ -248,10 +283,9 @@ fn place_camera(
                 None => None,
             };
             // Drop the scale: the camera frame is rigid.
-            let (_, rotation, translation) = world.to_scale_rotation_translation();
             walk.placed.cameras.push(Camera {
                 name: cam.name.clone().unwrap_or_else(|| node_name.to_owned()),
-                world_from_camera: Affine3A::from_rotation_translation(rotation, translation),
+                world_from_camera: rigid_part(world),
                 yfov: p.yfov,
                 aspect_ratio,
             });
@@ -274,6 +308,7 @@ fn place_light(
     node_label: &str,
     name: String,
     world: Affine3A,
+    node: usize,
 ) -> Result<()> {
     let lights: &[GltfLight] = ctx.root.as_ref();
     let light = lights
@@ -291,10 +326,14 @@ fn place_light(
             "{what}: colour and intensity must be finite and ≥ 0"
         )));
     }
-    let emission = Rgb::new(r, g, b) * k;
+    let source = LightSource {
+        node,
+        color: Rgb::new(r, g, b),
+        intensity: k,
+    };
+    let emission = source.emission();
     // Position and emission axis (the node's −Z) in world space.
-    let position = Vec3::from(world.translation);
-    let direction = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
+    let (position, direction) = light_pose(world);
     let Checked::Valid(kind) = light.type_ else {
         return Err(ctx.invalid(format!("{what}: invalid type")));
     };
@@ -303,6 +342,7 @@ fn place_light(
             "{what}: the node transform collapses the light direction"
         )));
     }
+    walk.placed.graph.lights.push(source);
     walk.placed.lights.push(match kind {
         LightType::Point => Light::Point {
             name,

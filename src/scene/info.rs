@@ -31,6 +31,8 @@ pub struct SceneInfo {
     pub skipped_cameras: usize,
     /// Number of glTF animations in the file.
     pub animations: usize,
+    /// Names of the glTF animations (`animation_<index>` when unnamed), in file order.
+    pub animation_names: Vec<String>,
     /// Animation channels over all animations.
     pub channels: usize,
     /// Earliest and latest keyframe time over all animations, seconds.

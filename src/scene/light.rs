@@ -59,6 +59,34 @@ impl Light {
         }
     }
 
+    /// Moves the light: world `position` (metres; ignored by directional lights) and unit
+    /// emission axis `direction` (ignored by point lights).
+    pub fn set_pose(&mut self, position: Vec3, direction: Vec3) {
+        match self {
+            Light::Point { position: p, .. } => *p = position,
+            Light::Spot {
+                position: p,
+                direction: d,
+                ..
+            } => {
+                *p = position;
+                *d = direction;
+            }
+            Light::Directional { direction: d, .. } => *d = direction,
+        }
+    }
+
+    /// Sets the emission `color × intensity`: radiant intensity (W·sr⁻¹) of a point or
+    /// spot light, irradiance (W·m⁻²) of a directional light, per channel.
+    pub fn set_emission(&mut self, emission: Rgb) {
+        match self {
+            Light::Point { intensity, .. } | Light::Spot { intensity, .. } => {
+                *intensity = emission;
+            }
+            Light::Directional { irradiance, .. } => *irradiance = emission,
+        }
+    }
+
     /// glTF's angular attenuation of a spot light for a direction with cosine `cos` to the
     /// axis: `saturate((cos − cos_outer) / (cos_inner − cos_outer))²`.
     #[must_use]

@@ -1,29 +1,37 @@
 //! The validated scene: meshes in object space, their instances in the world, materials,
 //! textures, lights and cameras.
 //!
+//! The scene keeps its node hierarchy ([`SceneGraph`]) and the glTF animations of its file
+//! ([`StoredAnimation`]), so that animation (`crate::anim`) can change local transforms and
+//! recompute world transforms with [`Scene::update_world_transforms`].
+//!
 //! A [`Scene`] is produced by [`crate::load`] (or built by hand) and is always valid: every
 //! index is in range, every transform finite and invertible, every triangle non-degenerate.
 //! Rendering code therefore never fails on it.
 
 mod camera;
+mod graph;
 mod info;
 mod instance;
 mod interaction;
 mod light;
 mod material;
 mod mesh;
+mod stored_animation;
 mod texture;
 
 pub use camera::Camera;
+pub use graph::{LightSource, LocalTransform, SceneGraph, SceneNode, light_pose, rigid_part};
 pub use info::SceneInfo;
 pub use instance::Instance;
 pub use interaction::SurfaceInteraction;
 pub use light::{Light, LightRef, LightSet};
 pub use material::{Material, TextureRef};
 pub use mesh::Mesh;
+pub use stored_animation::{ChannelPath, Interpolation, StoredAnimation, StoredChannel};
 pub use texture::Texture;
 
-use crate::math::{Aabb, Affine3A};
+use crate::math::{Aabb, Affine3A, Vec3};
 
 /// A complete, validated scene.
 #[derive(Clone, Debug, Default)]
@@ -41,6 +49,10 @@ pub struct Scene {
     pub punctual_lights: Vec<Light>,
     /// Cameras in scene order.
     pub cameras: Vec<Camera>,
+    /// The node hierarchy the instances, lights and cameras were placed by.
+    pub graph: SceneGraph,
+    /// The file's glTF animations (all of them, whichever scene was loaded).
+    pub animations: Vec<StoredAnimation>,
     /// What the loader saw (counts, names, animation summary).
     pub info: SceneInfo,
 }
@@ -87,6 +99,41 @@ impl Scene {
                 .first()
                 .cloned()
                 .unwrap_or_else(|| Camera::framing(self.bounds(), aspect))),
+        }
+    }
+
+    /// The first node occurrence in [`Scene::graph`] called `name`.
+    #[must_use]
+    pub fn node_by_name(&self, name: &str) -> Option<usize> {
+        self.graph.nodes.iter().position(|n| n.name == name)
+    }
+
+    /// Recomputes the world transforms of every node from the local transforms in
+    /// [`Scene::graph`], then moves every instance, punctual light and camera placed by a
+    /// node. An unchanged hierarchy reproduces the loaded transforms bit for bit.
+    ///
+    /// The local transforms must keep every instance and camera transform invertible
+    /// (the loader and `crate::anim` ensure it). A light whose node transform collapses
+    /// its −Z axis points straight down (−Y) rather than nowhere.
+    pub fn update_world_transforms(&mut self) {
+        self.graph.update_world();
+        for node in &self.graph.nodes {
+            let world = Affine3A::from_mat4(node.world);
+            for &i in &node.instances {
+                self.instances[i].set_transform(world);
+            }
+            for &c in &node.cameras {
+                self.cameras[c].world_from_camera = rigid_part(world);
+            }
+            if !node.lights.is_empty() {
+                let (position, mut direction) = light_pose(world);
+                if direction == Vec3::ZERO {
+                    direction = Vec3::NEG_Y;
+                }
+                for &l in &node.lights {
+                    self.punctual_lights[l].set_pose(position, direction);
+                }
+            }
         }
     }
 
