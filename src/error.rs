@@ -50,6 +50,15 @@ pub enum Error {
         /// A sentence naming the offending element (node, mesh, accessor index or name).
         what: String,
     },
+    /// An animation (a glTF animation or an animation file) is invalid or does not fit the
+    /// scene: unknown names, unsorted key times, wrong value counts, non-finite values.
+    #[error("{path}: {what}")]
+    Animation {
+        /// The animation file, or the glTF file holding the animation.
+        path: PathBuf,
+        /// A sentence naming the animation, track or key and the problem.
+        what: String,
+    },
     /// An image could not be read or written.
     #[error(transparent)]
     Image(#[from] crate::image::ImageError),

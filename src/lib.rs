@@ -15,10 +15,12 @@
 //!
 //! ## Pipeline
 //! `load` (glTF) → [`scene::Scene`] → [`accel::SceneAccel`] (two-level BVH) →
-//! [`render`] (reference path tracer) → [`image`] (EXR / PNG).
+//! [`render`] (reference path tracer) → [`image`] (EXR / PNG). [`anim`] changes a scene
+//! over time (glTF animations, `animations/*.json` files).
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod anim;
 pub mod baseline;
 pub mod color;
 pub mod error;

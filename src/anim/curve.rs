@@ -100,8 +100,7 @@ impl Curve {
                     q.to_array()
                 ));
             }
-            q.normalize()
-                .write_to_slice(&mut self.values[at..at + 4]);
+            q.normalize().write_to_slice(&mut self.values[at..at + 4]);
         }
         Ok(())
     }
@@ -139,7 +138,7 @@ impl Curve {
     fn locate(&self, t: f32) -> Span {
         let last = self.times.len() - 1;
         // Hold the end values outside the keys (NaN times hold the first key).
-        if !(t > self.times[0]) {
+        if t.is_nan() || t <= self.times[0] {
             return Span::Key(0);
         }
         if t >= self.times[last] {
@@ -254,7 +253,13 @@ mod tests {
     use crate::math::Vec3;
 
     fn linear(times: &[f32], values: &[f32], width: usize) -> Curve {
-        Curve::new(Interpolation::Linear, times.to_vec(), values.to_vec(), width).unwrap()
+        Curve::new(
+            Interpolation::Linear,
+            times.to_vec(),
+            values.to_vec(),
+            width,
+        )
+        .unwrap()
     }
 
     #[test]
@@ -273,8 +278,13 @@ mod tests {
 
     #[test]
     fn step_holds_the_previous_key() {
-        let c = Curve::new(Interpolation::Step, vec![0.0, 1.0, 2.0], vec![1.0, 2.0, 3.0], 1)
-            .unwrap();
+        let c = Curve::new(
+            Interpolation::Step,
+            vec![0.0, 1.0, 2.0],
+            vec![1.0, 2.0, 3.0],
+            1,
+        )
+        .unwrap();
         assert_eq!(c.sample(0.0)[0], 1.0);
         assert_eq!(c.sample(0.999)[0], 1.0);
         assert_eq!(c.sample(1.0)[0], 2.0);
@@ -365,7 +375,10 @@ mod tests {
         let q = c.sample_rotation(1.0);
         assert!((q.length() - 1.0).abs() < 1e-6);
         assert!(q.abs_diff_eq(Quat::from_rotation_x(1.0), 1e-6), "{q}");
-        assert!(c.sample_rotation(2.0).abs_diff_eq(Quat::from_rotation_x(2.0), 1e-6));
+        assert!(
+            c.sample_rotation(2.0)
+                .abs_diff_eq(Quat::from_rotation_x(2.0), 1e-6)
+        );
         // Cubic rotations are normalised too.
         let mut v = vec![0.0; 4];
         v.extend(q0.to_array());
@@ -378,6 +391,10 @@ mod tests {
         assert!((q.length() - 1.0).abs() < 1e-6);
         let zero = vec![0.0; 4];
         let mut bad = linear(&[0.0], &zero, 4);
-        assert!(bad.normalize_rotation_keys().unwrap_err().contains("quaternion"));
+        assert!(
+            bad.normalize_rotation_keys()
+                .unwrap_err()
+                .contains("quaternion")
+        );
     }
 }
