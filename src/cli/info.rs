@@ -48,6 +48,9 @@ pub fn run(a: InfoArgs) -> anyhow::Result<()> {
         "animations      {} ({} channels)",
         info.animations, info.channels
     );
+    if !info.animation_names.is_empty() {
+        println!("animation names {}", info.animation_names.join(", "));
+    }
     if let Some([t0, t1]) = info.animation_time_range {
         println!("animation time  {t0} s .. {t1} s");
     }
