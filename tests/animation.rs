@@ -489,6 +489,10 @@ fn file_errors_name_the_problem_and_the_file() {
             &["unknown node `shortblock`", "`short_block`"],
         ),
         (
+            r#"{"fps": 24, "nodes": {"tall_blok": {}}}"#.into(),
+            &["nodes.tall_blok", "unknown node `tall_blok`"],
+        ),
+        (
             r#"{"fps": 24, "lights": {"lamp": {"intensity": {"keys": [{"time": 0, "value": 1}]}}}}"#.into(),
             &["unknown light `lamp`"],
         ),

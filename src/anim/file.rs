@@ -132,6 +132,9 @@ impl ValueDoc {
     }
 }
 
+/// Builds a node target from the node occurrences it drives.
+type MakeTarget = fn(Vec<usize>) -> Target;
+
 /// What a value's numbers mean, for messages.
 fn components(target: &Target) -> &'static str {
     match target {
@@ -231,11 +234,7 @@ pub(crate) fn from_json(text: &str, path: &Path, scene: &Scene) -> Result<Animat
     };
     // Resolve every track's target, then its keys.
     let mut tracks = Vec::new();
-    let mut add = |label: String,
-                   target: std::result::Result<Target, String>,
-                   doc: &TrackDoc|
-     -> Result<()> {
-        let target = target.map_err(|m| err(format!("{label}: {m}")))?;
+    let mut add = |label: String, target: Target, doc: &TrackDoc| -> Result<()> {
         let curve = curve(doc, &target).map_err(|m| err(format!("{label}: {m}")))?;
         tracks.push(Track {
             label,
@@ -244,51 +243,37 @@ pub(crate) fn from_json(text: &str, path: &Path, scene: &Scene) -> Result<Animat
         });
         Ok(())
     };
+    // A name is checked even when it carries no track, so typos never pass silently.
     for (name, t) in &doc.nodes {
-        let nodes = nodes_named(scene, name);
-        let props = [
-            (
-                "translation",
-                &t.translation,
-                Target::Translation as fn(_) -> _,
-            ),
+        let nodes = nodes_named(scene, name).map_err(|m| err(format!("nodes.{name}: {m}")))?;
+        let props: [(&str, &Option<TrackDoc>, MakeTarget); 3] = [
+            ("translation", &t.translation, Target::Translation),
             ("rotation", &t.rotation, Target::Rotation),
             ("scale", &t.scale, Target::Scale),
         ];
         for (prop, track, make) in props {
             if let Some(track) = track {
-                add(
-                    format!("nodes.{name}.{prop}"),
-                    nodes.clone().map(make),
-                    track,
-                )?;
+                add(format!("nodes.{name}.{prop}"), make(nodes.clone()), track)?;
             }
         }
     }
     for (name, t) in &doc.lights {
-        let lights = lights_named(scene, name);
+        let lights = lights_named(scene, name).map_err(|m| err(format!("lights.{name}: {m}")))?;
         if let Some(track) = &t.color {
-            add(
-                format!("lights.{name}.color"),
-                lights.clone().map(Target::LightColor),
-                track,
-            )?;
+            let target = Target::LightColor(lights.clone());
+            add(format!("lights.{name}.color"), target, track)?;
         }
         if let Some(track) = &t.intensity {
-            add(
-                format!("lights.{name}.intensity"),
-                lights.clone().map(Target::LightIntensity),
-                track,
-            )?;
+            let target = Target::LightIntensity(lights);
+            add(format!("lights.{name}.intensity"), target, track)?;
         }
     }
     for (name, t) in &doc.materials {
+        let materials =
+            materials_named(scene, name).map_err(|m| err(format!("materials.{name}: {m}")))?;
         if let Some(track) = &t.base_color {
-            add(
-                format!("materials.{name}.base_color"),
-                materials_named(scene, name).map(Target::BaseColor),
-                track,
-            )?;
+            let target = Target::BaseColor(materials);
+            add(format!("materials.{name}.base_color"), target, track)?;
         }
     }
     if let Some(cam) = &doc.camera {
@@ -303,27 +288,16 @@ pub(crate) fn from_json(text: &str, path: &Path, scene: &Scene) -> Result<Animat
                 camera_nodes(scene, c).map(|n| (c, n))
             }
         };
-        let camera = resolved.map_err(|m: String| err(format!("camera: {m}")))?;
+        let (camera, nodes) = resolved.map_err(|m: String| err(format!("camera: {m}")))?;
         if let Some(track) = &cam.translation {
-            add(
-                "camera.translation".into(),
-                Ok(Target::Translation(camera.1.clone())),
-                track,
-            )?;
+            let target = Target::Translation(nodes.clone());
+            add("camera.translation".into(), target, track)?;
         }
         if let Some(track) = &cam.rotation {
-            add(
-                "camera.rotation".into(),
-                Ok(Target::Rotation(camera.1.clone())),
-                track,
-            )?;
+            add("camera.rotation".into(), Target::Rotation(nodes), track)?;
         }
         if let Some(track) = &cam.yfov {
-            add(
-                "camera.yfov".into(),
-                Ok(Target::CameraYfov(camera.0)),
-                track,
-            )?;
+            add("camera.yfov".into(), Target::CameraYfov(camera), track)?;
         }
     }
     // Span 0 to the duration, or to the last key.
