@@ -601,7 +601,8 @@ fn file_tracks_drive_lights_and_the_camera() {
         "nodes": [
             {"name": "lamp", "translation": [0, 2, 0],
              "extensions": {"KHR_lights_punctual": {"light": 0}}},
-            {"name": "eye", "camera": 0, "translation": [0, 1, 5]},
+            {"name": "eye", "camera": 0,
+             "matrix": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 5, 1]},
         ],
         "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1}}],
     });
@@ -609,6 +610,11 @@ fn file_tracks_drive_lights_and_the_camera() {
     let file = dir.path().join("lamp.gltf");
     std::fs::write(&file, serde_json::to_vec(&doc).unwrap()).unwrap();
     let rest = load(&file);
+    // At rest, recomputing reproduces the loaded light and camera exactly.
+    let mut again = rest.clone();
+    again.update_world_transforms();
+    assert_eq!(placement_bits(&rest), placement_bits(&again));
+    // The camera node is given by a matrix: its translation track decomposes it.
     let text = r#"{"fps": 10, "duration": 2,
         "lights": {"lamp": {"intensity": {"interpolation": "step",
                                           "keys": [{"time": 0, "value": 2}, {"time": 1, "value": 4}]}}},

@@ -128,6 +128,26 @@ fn info_json_has_the_documented_keys() {
 }
 
 #[test]
+fn info_lists_the_animation_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = tiny_gltf(dir.path(), "anim.gltf", |v| {
+        let accessors = v["accessors"].as_array_mut().unwrap();
+        // Key times 0 and 1 s, and two VEC3 outputs, from the position bytes.
+        accessors.push(serde_json::json!({"bufferView": 0, "byteOffset": 8,
+            "componentType": 5126, "count": 2, "type": "SCALAR"}));
+        accessors.push(serde_json::json!({"bufferView": 0, "componentType": 5126,
+            "count": 2, "type": "VEC3"}));
+        v["animations"] = serde_json::json!([{"name": "slide",
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}],
+            "samplers": [{"input": 2, "output": 3}]}]);
+    });
+    let o = raymap(&["info", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("animation names slide"), "{out}");
+}
+
+#[test]
 fn render_writes_exr_and_png_and_a_json_summary() {
     let dir = tempfile::tempdir().unwrap();
     for ext in ["exr", "png"] {
