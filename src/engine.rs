@@ -43,7 +43,8 @@ use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap, RayMapSettings};
 use crate::render::{
-    DensityMaps, DensitySettings, DensitySource, PreparedScene, RenderSettings, render_density,
+    DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene, RenderSettings,
+    render_density,
 };
 use crate::scene::{Camera, Instance, Light, Material, Mesh, Scene};
 
@@ -146,10 +147,10 @@ pub struct RenderOptions {
     pub image: RenderSettings,
     /// The gathering structure and metric.
     pub source: DensitySource,
-    /// Neighbours per indirect estimate.
-    pub k: usize,
-    /// Neighbours per caustic estimate.
-    pub caustic_k: usize,
+    /// Neighbourhood size of each estimate (k nearest or a radius in metres).
+    pub neighbourhood: Neighbourhood,
+    /// Gather rays per visible point (0 = direct visualization).
+    pub final_gather: u32,
 }
 
 /// A scene with its photon paths and ray map; see the module docs.
@@ -386,12 +387,22 @@ impl Engine {
         Ok(id)
     }
 
-    /// Removes object `object`. Later objects' indices shift down by one; every id and
-    /// name stays valid. Its mesh and materials stay in the scene (other instances may
-    /// share them; unused ones cost memory only).
+    /// Removes object `object`. Later objects' indices shift down by one (in
+    /// `scene().instances` and in the node hierarchy, whose node no longer places it);
+    /// every id and name stays valid. Its mesh and materials stay in the scene (other
+    /// instances may share them; unused ones cost memory only).
     pub fn remove_object<'a>(&mut self, object: impl Into<ObjectRef<'a>>) -> Result<()> {
         let i = self.object_index(object)?;
-        self.prepared.scene.instances.remove(i);
+        let scene = &mut self.prepared.scene;
+        scene.instances.remove(i);
+        for node in &mut scene.graph.nodes {
+            node.instances.retain(|&x| x != i);
+            for x in &mut node.instances {
+                if *x > i {
+                    *x -= 1;
+                }
+            }
+        }
         self.ids.remove(i);
         self.edited = true;
         Ok(())
@@ -534,9 +545,9 @@ impl Engine {
         let density = DensitySettings {
             photons: self.settings.photons,
             source: options.source,
-            k: options.k,
-            caustic_k: options.caustic_k,
+            neighbourhood: options.neighbourhood,
             extension: self.settings.ray_map.extension,
+            final_gather: options.final_gather,
         };
         let mut maps = DensityMaps::from_store(
             &self.prepared,

@@ -16,12 +16,14 @@
 //! ## Pipeline
 //! `load` (glTF) → [`scene::Scene`] → [`accel::SceneAccel`] (two-level BVH) →
 //! [`render`] (reference path tracer) → [`image`] (EXR / PNG); photon paths
-//! ([`photon`] → [`paths::PathStore`]) indexed by the ray map ([`raymap`]); edits of a live
-//! scene brought up to date incrementally by [`dynamic`] behind the [`engine::Engine`]
+//! ([`photon`] → [`paths::PathStore`]) indexed by the ray map ([`raymap`]); [`anim`]
+//! changes a scene over time (glTF animations, `animations/*.json` files); edits of a live
+//! scene are brought up to date incrementally by [`dynamic`] behind the [`engine::Engine`]
 //! facade.
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod anim;
 pub mod baseline;
 pub mod color;
 pub mod dynamic;

@@ -294,6 +294,26 @@ fn removal_renumbers_and_ids_survive() {
     assert!(stats.affected_paths > 0);
     assert_equals_full_retrace(&engine);
     assert_map_like_fresh(&mut engine, 4);
+    // The node hierarchy still names the right instances (the Cornell box's nodes are all
+    // identity transforms, so compare names), and still places them.
+    let scene = engine.scene();
+    for node in &scene.graph.nodes {
+        for &i in &node.instances {
+            assert_eq!(scene.instances[i].name, node.name);
+        }
+    }
+    assert!(
+        scene
+            .graph
+            .nodes
+            .iter()
+            .any(|n| n.name == "floor" && n.instances.is_empty())
+    );
+    let mut replaced = scene.clone();
+    replaced.update_world_transforms();
+    for (a, b) in replaced.instances.iter().zip(&scene.instances) {
+        assert_eq!(a.world_from_object, b.world_from_object, "{}", a.name);
+    }
     assert_eq!(
         engine.object_index(block).unwrap(),
         engine.object_index("tall_block").unwrap()
@@ -380,8 +400,8 @@ fn render_options() -> raymap::engine::RenderOptions {
             ..Default::default()
         },
         source: raymap::render::DensitySource::RayMap(Metric::Segment),
-        k: 8,
-        caustic_k: 8,
+        neighbourhood: raymap::render::Neighbourhood::nearest(8),
+        final_gather: 0,
     }
 }
 

@@ -32,7 +32,8 @@ pub struct RenderArgs {
     tonemap: ToneMapArg,
     /// Write only one component of the light: `indirect` = what reached the camera after
     /// two or more scattering events (no emission seen directly or through one bounce, no
-    /// direct lighting at the first vertex).
+    /// direct lighting at the first vertex); or `geometry` = the geometry AOV (depth, P, N,
+    /// shape channels at pixel centres, .exr only) that `raymap compare --aov` reads.
     #[arg(long, value_enum)]
     aov: Option<AovArg>,
     /// Print a JSON summary (timings, settings) on stdout.
@@ -44,6 +45,8 @@ pub struct RenderArgs {
 enum AovArg {
     /// Light after two or more scattering events.
     Indirect,
+    /// Depth, position, normal and instance at pixel centres (no lighting).
+    Geometry,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -96,11 +99,45 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         min_scatter: match a.aov {
             None => 0,
             Some(AovArg::Indirect) => 2,
+            Some(AovArg::Geometry) => 0,
         },
     };
     settings.validate()?;
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
     let extension = s.extension(scene.bounds().diagonal())?;
+    let metric = s.ray_metric()?;
+    let neighbourhood = s.neighbourhood()?;
+    if s.integrator == Integrator::Path && (s.final_gather > 0 || s.radius.is_some()) {
+        anyhow::bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
+    }
+
+    if matches!(a.aov, Some(AovArg::Geometry)) {
+        let is_exr = a
+            .output
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+        if !is_exr {
+            anyhow::bail!(
+                "{}: --aov geometry writes named float channels, which need an .exr output",
+                a.output.display()
+            );
+        }
+        let channels = s.with_pool(|| {
+            let prepared = PreparedScene::new(scene);
+            raymap::render::geometry_aov(&prepared, &camera, settings.width, settings.height)
+        })?;
+        raymap::image::write_channels_exr(
+            &a.output,
+            settings.width as usize,
+            settings.height as usize,
+            &channels,
+        )
+        .with_context(|| format!("writing {}", a.output.display()))?;
+        if !s.quiet {
+            eprintln!("geometry AOV -> {}", a.output.display());
+        }
+        return Ok(());
+    }
 
     let (image, stats, build_s, phases) = s.with_pool(|| {
         let t = Instant::now();
@@ -111,7 +148,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         }
         let source = match s.integrator {
             Integrator::Path => None,
-            Integrator::Raymap => Some(DensitySource::RayMap(s.metric.metric())),
+            Integrator::Raymap => Some(DensitySource::RayMap(metric)),
             Integrator::Photonmap => Some(DensitySource::PhotonMap),
         };
         let mut density = source.map(|source| {
@@ -120,9 +157,9 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
                 &DensitySettings {
                     photons: s.photon_settings(),
                     source,
-                    k: s.k as usize,
-                    caustic_k: s.k as usize,
+                    neighbourhood,
                     extension,
+                    final_gather: s.final_gather,
                 },
                 &camera,
                 &settings,
