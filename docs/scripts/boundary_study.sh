@@ -32,7 +32,6 @@ methods() { # scene, reference dir, prefix
   run "$s" "$r" "$p-raymap-hemisphere" --integrator raymap --domain hemisphere --photons 200000 --k 50
   run "$s" "$r" "$p-photonmap" --integrator photonmap --photons 200000 --k 50
   run "$s" "$r" "$p-photonmap-fg16" --integrator photonmap --final-gather 16 --photons 200000 --k 50
-  run "$s" "$r" "$p-raymap-fg16" --integrator raymap --final-gather 16 --photons 200000 --k 50
 }
 
 if [ "$which" = cornell ] || [ "$which" = all ]; then
@@ -42,8 +41,8 @@ if [ "$which" = cornell ] || [ "$which" = all ]; then
   for n in 50000 800000; do
     run "$ref/scene.gltf" "$ref" "cornell-raymap-disc-$n" --integrator raymap --photons $n --k 50
   done
-  # Rays indexed past their end point.
-  for e in 0 0.001 0.005 0.01 0.02 0.05; do
+  # Rays indexed past their end point (the default is 1 cm here).
+  for e in 0 0.0001 0.001 0.005 0.02 0.05; do
     run "$ref/scene.gltf" "$ref" "cornell-raymap-ext-$e" --integrator raymap --photons 200000 --k 50 --extension $e
   done
 fi

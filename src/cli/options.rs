@@ -107,14 +107,21 @@ pub struct SharedOptions {
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=65536))]
     pub final_gather: u32,
     /// Metres each photon ray is indexed past its end point, so that ray-map queries also
-    /// count plane crossings there (reduces the darkening of concave corners; can leak
-    /// light through thin walls) [default: 1e-4 of the scene diagonal, a rounding
-    /// tolerance].
+    /// count plane crossings there (removes the darkening of concave corners; lets light
+    /// through walls thinner than this) [default: 1 cm, or 1 % of the scene diagonal in
+    /// scenes smaller than 1 m; see docs/results.md].
     #[arg(long)]
     pub extension: Option<f32>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The ray extension used when none is given, metres: 1 cm — the edge-band error of the
+/// reference Cornell box falls steeply up to it and slowly beyond, and walls are rarely
+/// thinner — shrunk with scenes smaller than 1 m across so it stays 1 % of their size.
+pub fn default_extension(diagonal: f32) -> f32 {
+    0.01f32.min(0.01 * diagonal)
 }
 
 impl SharedOptions {
@@ -151,7 +158,7 @@ impl SharedOptions {
     /// The ray extension in metres for a scene whose bounds have diagonal `diagonal`.
     pub fn extension(&self, diagonal: f32) -> anyhow::Result<f32> {
         match self.extension {
-            None => Ok(1e-4 * diagonal),
+            None => Ok(default_extension(diagonal)),
             Some(e) if e.is_finite() && e >= 0.0 => Ok(e),
             Some(e) => anyhow::bail!("--extension must be a finite number of metres ≥ 0, got {e}"),
         }

@@ -262,9 +262,10 @@ impl DensityMap {
                 }
                 (Gather::Photons(map), _) => map.knn(&q, &mut scratch.photons, &mut scratch.found),
             }
-            // With fewer than k rays in reach the neighbourhood is the k-th's radius all
-            // the same: the last found ray bounds it.
-            match scratch.found.last() {
+            // The k-th ray sets the radius and is left out of the sum: k rays over the
+            // disc of the k-th distance overestimate a uniform density by k / (k − 1)
+            // (2 % at k = 50), while the k − 1 rays strictly inside it do not.
+            match scratch.found.pop() {
                 Some(nb) if nb.distance > 0.0 => nb.distance,
                 _ => return Rgb::BLACK,
             }
