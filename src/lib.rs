@@ -15,12 +15,19 @@
 //!
 //! ## Pipeline
 //! `load` (glTF) → [`scene::Scene`] → [`accel::SceneAccel`] (two-level BVH) →
-//! [`render`] (reference path tracer) → [`image`] (EXR / PNG).
+//! [`render`] (reference path tracer) → [`image`] (EXR / PNG); photon paths
+//! ([`photon`] → [`paths::PathStore`]) indexed by the ray map ([`raymap`]); [`anim`]
+//! changes a scene over time (glTF animations, `animations/*.json` files); edits of a live
+//! scene are brought up to date incrementally by [`dynamic`] behind the [`engine::Engine`]
+//! facade.
 #![warn(missing_docs)]
 
 pub mod accel;
+pub mod anim;
 pub mod baseline;
 pub mod color;
+pub mod dynamic;
+pub mod engine;
 pub mod error;
 pub mod estimate;
 pub mod image;
@@ -33,4 +40,5 @@ pub mod render;
 pub mod sampling;
 pub mod scene;
 
+pub use engine::{Engine, EngineSettings};
 pub use error::{Error, Result};

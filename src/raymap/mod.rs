@@ -43,6 +43,7 @@ pub(crate) mod knn;
 mod leaf_ray;
 mod node;
 mod range;
+mod remove_batch;
 mod scratch;
 mod update;
 mod validate;
