@@ -136,7 +136,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     let height = s.height.unwrap_or(s.width);
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
     // Rays end exactly on surfaces but their plane crossings are computed by another
-    // formula; any extension above rounding (the default is 1 cm) keeps them indexed.
+    // formula; any extension above rounding (the default) keeps them indexed.
     let extension = s.extension(scene.bounds().diagonal())?;
     let k = s.k as usize;
     let metric = s.ray_metric()?;
