@@ -149,11 +149,87 @@ impl PathStore {
         out
     }
 
+    /// The first place where `self` and `other` differ, comparing path count, then path by
+    /// path the light index and every bit of every ray (origin, direction, length, power,
+    /// path, bounce, end instance, flags); `None` when they hold the same paths. Ray keys
+    /// and slot order are not compared (an incrementally updated store reuses slots).
+    #[must_use]
+    pub fn first_difference(&self, other: &PathStore) -> Option<StoreDifference> {
+        if self.paths.len() != other.paths.len() {
+            return Some(StoreDifference::PathCount {
+                left: self.paths.len(),
+                right: other.paths.len(),
+            });
+        }
+        for (i, (a, b)) in self.paths.iter().zip(&other.paths).enumerate() {
+            let same = a.light == b.light
+                && a.rays.len() == b.rays.len()
+                && a.rays.iter().zip(&b.rays).all(|(&ka, &kb)| {
+                    match (self.rays.get(ka), other.rays.get(kb)) {
+                        (Some(ra), Some(rb)) => ray_bits(ra) == ray_bits(rb),
+                        _ => false,
+                    }
+                });
+            if !same {
+                return Some(StoreDifference::Path(i as u32));
+            }
+        }
+        None
+    }
+
     /// Approximate heap bytes per stored ray (slot + key in its path list).
     #[must_use]
     pub fn bytes_per_ray() -> usize {
         std::mem::size_of::<StoredRay>() + 4 + std::mem::size_of::<RayKey>()
     }
+}
+
+/// Where two path stores differ ([`PathStore::first_difference`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StoreDifference {
+    /// The stores hold different numbers of paths.
+    PathCount {
+        /// Paths in the store compared.
+        left: usize,
+        /// Paths in the store it was compared with.
+        right: usize,
+    },
+    /// The path with this index has a different light, ray count or ray (first such path).
+    Path(u32),
+}
+
+impl std::fmt::Display for StoreDifference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StoreDifference::PathCount { left, right } => {
+                write!(f, "{left} paths against {right}")
+            }
+            StoreDifference::Path(i) => write!(f, "path {i} differs"),
+        }
+    }
+}
+
+/// Every bit of a stored ray, so that −0 ≠ +0 and NaNs compare by payload.
+fn ray_bits(r: &StoredRay) -> [u32; 14] {
+    let [ox, oy, oz] = r.origin.to_array().map(f32::to_bits);
+    let [dx, dy, dz] = r.dir.to_array().map(f32::to_bits);
+    let [pr, pg, pb] = r.power.0.map(f32::to_bits);
+    [
+        ox,
+        oy,
+        oz,
+        dx,
+        dy,
+        dz,
+        r.length.to_bits(),
+        pr,
+        pg,
+        pb,
+        r.path,
+        r.end_instance,
+        u32::from(r.bounce),
+        u32::from(r.flags.0),
+    ]
 }
 
 #[cfg(test)]
@@ -213,5 +289,34 @@ mod tests {
             .collect();
         assert_eq!(bounces, vec![1, 2]);
         assert!(sub.path(1).rays.is_empty());
+    }
+
+    #[test]
+    fn first_difference_sees_every_bit_but_not_slot_order() {
+        let mut a = PathStore::default();
+        a.push_path(0, [ray(0.0), ray(1.0)]);
+        a.push_path(1, [ray(2.0)]);
+        // The same paths, with path 0's second ray in a reused slot.
+        let mut b = PathStore::default();
+        b.push_path(0, [ray(0.0), ray(9.0)]);
+        b.push_path(1, [ray(2.0)]);
+        b.truncate_path(0, 1);
+        b.append_rays(0, [ray(1.0)]);
+        assert_eq!(a.first_difference(&b), None);
+        let mut c = b.clone();
+        c.set_light(1, 4);
+        assert_eq!(a.first_difference(&c), Some(StoreDifference::Path(1)));
+        // One ulp in one coordinate is a difference.
+        let mut nudged = ray(1.0);
+        nudged.origin.x = 1.0 + f32::EPSILON;
+        let mut d = PathStore::default();
+        d.push_path(0, [ray(0.0), nudged]);
+        d.push_path(1, [ray(2.0)]);
+        assert_eq!(a.first_difference(&d), Some(StoreDifference::Path(0)));
+        a.push_path(0, []);
+        assert_eq!(
+            a.first_difference(&b),
+            Some(StoreDifference::PathCount { left: 3, right: 2 })
+        );
     }
 }
