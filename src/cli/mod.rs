@@ -1,7 +1,9 @@
 //! Argument parsing and the subcommands of the `raymap` binary.
 
+mod animate;
 mod bench;
 mod compare;
+mod frames;
 mod info;
 mod options;
 mod progress;
@@ -23,6 +25,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Render a scene to an EXR (linear) or PNG (tone-mapped sRGB) image.
     Render(render::RenderArgs),
+    /// Render the frames of an animation, updating the photon paths incrementally from
+    /// frame to frame.
+    Animate(animate::AnimateArgs),
     /// Benchmarks that print JSON.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -36,6 +41,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
         Command::Render(a) => render::run(a),
+        Command::Animate(a) => animate::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Bench(c) => bench::run(c),
     }

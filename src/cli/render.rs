@@ -50,7 +50,7 @@ enum AovArg {
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum ToneMapArg {
+pub(super) enum ToneMapArg {
     /// Clip to [0, 1].
     Clamp,
     /// c / (1 + c).
@@ -59,18 +59,23 @@ enum ToneMapArg {
     Aces,
 }
 
-pub fn run(a: RenderArgs) -> anyhow::Result<()> {
-    let tone = ToneMapOptions {
-        exposure_ev: a.exposure,
-        tone_map: match a.tonemap {
+/// The PNG encoding asked for by `--exposure` (stops, finite) and `--tonemap`.
+pub(super) fn tone_options(exposure: f32, tonemap: ToneMapArg) -> anyhow::Result<ToneMapOptions> {
+    if !exposure.is_finite() {
+        anyhow::bail!("--exposure must be a finite number of stops");
+    }
+    Ok(ToneMapOptions {
+        exposure_ev: exposure,
+        tone_map: match tonemap {
             ToneMapArg::Clamp => ToneMap::Clamp,
             ToneMapArg::Reinhard => ToneMap::Reinhard,
             ToneMapArg::Aces => ToneMap::Aces,
         },
-    };
-    if !a.exposure.is_finite() {
-        anyhow::bail!("--exposure must be a finite number of stops");
-    }
+    })
+}
+
+pub fn run(a: RenderArgs) -> anyhow::Result<()> {
+    let tone = tone_options(a.exposure, a.tonemap)?;
     // Refuse an unsupported output before doing any work.
     raymap::image::check_output_path(&a.output)?;
     let s = &a.shared;

@@ -1,0 +1,296 @@
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Args;
+use serde_json::json;
+
+use raymap::engine::{Engine, EngineSettings, RenderOptions};
+use raymap::image::{check_output_path, write_image};
+use raymap::load::{LoadOptions, load_scene};
+use raymap::photon::trace_photons;
+use raymap::raymap::RayMapSettings;
+use raymap::render::{DensitySource, PreparedScene, RenderSettings};
+use raymap::scene::Camera;
+
+use super::frames::{
+    Timeline, check_parent_dir, frame_path, has_frame_number, parse_frame_range, pose_engine,
+    write_text_atomically,
+};
+use super::options::{Integrator, SharedOptions};
+use super::progress;
+use super::render::{ToneMapArg, tone_options};
+
+/// Arguments of `raymap animate`.
+#[derive(Debug, Args)]
+pub struct AnimateArgs {
+    /// glTF scene (.gltf or .glb).
+    scene_file: PathBuf,
+    /// Animation file (animations/*.json) [default: the scene's first glTF animation].
+    #[arg(long)]
+    animation: Option<PathBuf>,
+    /// Frames to render, half-open `A..B` (`A..` to the end) [default: every frame].
+    #[arg(long)]
+    frames: Option<String>,
+    /// Frames per second; overrides an animation file's `fps`, required for glTF
+    /// animations (they have no frame rate).
+    #[arg(long)]
+    fps: Option<f32>,
+    /// Output pattern: .exr (linear) or .png (tone-mapped); each run of `#` becomes the
+    /// zero-padded frame number (required when more than one frame is rendered).
+    #[arg(short, long, default_value = "frame_####.png")]
+    output: PathBuf,
+    /// Write per-frame statistics (JSON, one object for the run) to this file.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Build a fresh engine (trace every path, build the ray map) for every frame instead
+    /// of updating the previous frame's.
+    #[arg(long)]
+    full_retrace: bool,
+    /// Also retrace every rendered frame from scratch and fail, naming the frame, unless
+    /// the engine's photon paths equal the retrace bit for bit.
+    #[arg(long)]
+    verify: bool,
+    /// Render frames whose output file exists (they are skipped otherwise).
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    shared: SharedOptions,
+    /// PNG exposure in stops (radiance × 2^EV before tone mapping).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    exposure: f32,
+    /// PNG tone map.
+    #[arg(long, value_enum, default_value_t = ToneMapArg::Clamp)]
+    tonemap: ToneMapArg,
+    /// Print the statistics (as written by --stats) on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
+    let tone = tone_options(a.exposure, a.tonemap)?;
+    let s = &a.shared;
+    if s.integrator == Integrator::Path {
+        anyhow::bail!(
+            "animate renders from the engine's photon paths: use --integrator raymap or photonmap (the path tracer has no photons to update)"
+        );
+    }
+    let metric = s.ray_metric()?;
+    let neighbourhood = s.neighbourhood()?;
+    // A malformed range is bad input (exit status 1), so it is parsed here, not by clap.
+    let range = a
+        .frames
+        .as_deref()
+        .map(parse_frame_range)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+
+    // Check every input and output before any tracing.
+    let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    for w in &rest.info.warnings {
+        eprintln!("warning: {w}");
+    }
+    let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
+    let frames = timeline.frames.clone();
+    if !has_frame_number(&a.output) && frames.len() > 1 {
+        anyhow::bail!(
+            "{}: {} frames need a `#` run in the output name for the frame number (e.g. frame_####.png)",
+            a.output.display(),
+            frames.len()
+        );
+    }
+    let outputs: Vec<(u32, PathBuf)> = frames.map(|f| (f, frame_path(&a.output, f))).collect();
+    for (_, path) in &outputs {
+        check_output_path(path)?;
+    }
+    if let Some(p) = &a.stats {
+        check_parent_dir(p)?;
+    }
+    let aspect_hint = rest
+        .cameras
+        .get(s.camera.unwrap_or(0))
+        .and_then(|c| c.aspect_ratio)
+        .unwrap_or(1.0);
+    let height = s
+        .height
+        .unwrap_or_else(|| ((s.width as f32 / aspect_hint).round() as u32).max(1));
+    let aspect = s.width as f32 / height as f32;
+    let image = RenderSettings {
+        width: s.width,
+        height,
+        spp: s.spp,
+        seed: s.seed,
+        max_depth: s.max_depth,
+        min_scatter: 0,
+    };
+    image.validate()?;
+    rest.camera_or_default(s.camera, aspect)?;
+    // A scene without a camera is framed once, at rest, so the view does not follow the
+    // moving bounds.
+    let fixed_camera = rest
+        .cameras
+        .is_empty()
+        .then(|| Camera::framing(rest.bounds(), aspect));
+    let engine_settings = EngineSettings {
+        photons: s.photon_settings(),
+        ray_map: RayMapSettings {
+            extension: s.extension(rest.bounds().diagonal())?,
+            ..RayMapSettings::DEFAULT
+        },
+        cross_check: false,
+    };
+    let options = RenderOptions {
+        image: image.clone(),
+        source: match s.integrator {
+            Integrator::Photonmap => DensitySource::PhotonMap,
+            _ => DensitySource::RayMap(metric),
+        },
+        neighbourhood,
+        final_gather: s.final_gather,
+    };
+
+    let records = s.with_pool(|| -> anyhow::Result<Vec<serde_json::Value>> {
+        let bar = progress::bar(outputs.len() as u64, "frames", s.quiet);
+        let log = |line: String| match &bar {
+            Some(b) => b.println(line),
+            None if !s.quiet => eprintln!("{line}"),
+            None => {}
+        };
+        let mut engine: Option<Engine> = None;
+        let mut records = Vec::with_capacity(outputs.len());
+        let mut previous_rays = 0u64;
+        for (frame, path) in &outputs {
+            let (frame, time) = (*frame, timeline.time(*frame));
+            // A frame whose file exists is not posed at all: the next rendered frame's
+            // update starts from the last rendered pose, and an update is exact whatever
+            // the edits, so skipping changes no later frame.
+            if !a.force && path.exists() {
+                log(format!("frame {frame}: {} exists, skipped", path.display()));
+                records.push(json!({
+                    "frame": frame, "time_s": time, "output": path, "skipped": true,
+                }));
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+                continue;
+            }
+            let posed = timeline.pose(&rest, frame);
+            let t = Instant::now();
+            let (e, update, edits) = match engine.take() {
+                Some(mut e) if !a.full_retrace => {
+                    let edits = pose_engine(&mut e, &posed)?;
+                    let st = e.update()?;
+                    (e, Some(st), edits)
+                }
+                _ => (Engine::new(posed.clone(), engine_settings)?, None, 0),
+            };
+            let update_ms = ms(t);
+            let total_paths = e.store().path_count() as u64;
+            let total_rays = e.store().ray_count() as u64;
+            let verified = if a.verify {
+                let fresh = trace_photons(
+                    &PreparedScene::new(posed.clone()),
+                    &engine_settings.photons,
+                );
+                if let Some(d) = e.store().first_difference(&fresh) {
+                    anyhow::bail!(
+                        "frame {frame} (t = {time} s): the engine's photon paths differ from a full retrace ({d})"
+                    );
+                }
+                Some(true)
+            } else {
+                None
+            };
+            let camera = match &fixed_camera {
+                Some(c) => c.clone(),
+                None => posed.camera_or_default(s.camera, aspect)?,
+            };
+            let t = Instant::now();
+            let img = e.render(&camera, &options)?;
+            let render_ms = ms(t);
+            let t = Instant::now();
+            write_image(path, &img, &tone).with_context(|| format!("writing {}", path.display()))?;
+            let write_ms = ms(t);
+            let mode = match (&update, a.full_retrace) {
+                (Some(_), _) => "incremental",
+                (None, true) => "full",
+                (None, false) => "initial",
+            };
+            // A fresh engine traced every path: all of them count as affected, and the
+            // previous frame's rays as removed.
+            let (affected_paths, rays_removed, rays_added) = match &update {
+                Some(u) => (u.affected_paths, u.rays_removed, u.rays_added),
+                None => (total_paths, previous_rays, total_rays),
+            };
+            previous_rays = total_rays;
+            log(format!(
+                "frame {frame} (t = {time:.4} s): {mode} {update_ms:.0} ms, {affected_paths} of {total_paths} paths; render {render_ms:.0} ms -> {}",
+                path.display()
+            ));
+            records.push(json!({
+                "frame": frame,
+                "time_s": time,
+                "output": path,
+                "skipped": false,
+                "mode": mode,
+                "edits": edits,
+                "update_ms": update_ms,
+                "render_ms": render_ms,
+                "write_ms": write_ms,
+                "affected_paths": affected_paths,
+                "total_paths": total_paths,
+                "total_rays": total_rays,
+                "rays_removed": rays_removed,
+                "rays_added": rays_added,
+                "verified": verified,
+                "mean_luminance": img.mean_luminance(),
+                "update": update,
+            }));
+            engine = Some(e);
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+        }
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        Ok(records)
+    })??;
+
+    let rendered = records.iter().filter(|r| r["skipped"] == false).count();
+    if !s.quiet && rendered < records.len() {
+        eprintln!(
+            "{} of {} frames existed and were skipped (--force renders them again)",
+            records.len() - rendered,
+            records.len()
+        );
+    }
+    let report = json!({
+        "scene": a.scene_file,
+        "animation": timeline.animation.name(),
+        "fps": timeline.fps,
+        "animation_frames": timeline.frame_count,
+        "first_frame": timeline.frames.start,
+        "end_frame": timeline.frames.end,
+        "mode": if a.full_retrace { "full" } else { "incremental" },
+        "integrator": format!("{:?}", s.integrator).to_lowercase(),
+        "width": image.width,
+        "height": image.height,
+        "spp": image.spp,
+        "seed": image.seed,
+        "photons": engine_settings.photons.photons,
+        "frames": records,
+    });
+    let text = format!("{report:#}\n");
+    if let Some(p) = &a.stats {
+        write_text_atomically(p, &text)?;
+    }
+    if a.json {
+        print!("{text}");
+    }
+    Ok(())
+}

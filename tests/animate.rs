@@ -1,0 +1,260 @@
+//! `raymap animate` and `raymap bench update` end to end on the bundled Cornell box with
+//! the sliding-block animation: frame files and statistics, verification against a full
+//! retrace, resuming, chunked runs equal to one run bit for bit, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn raymap(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_raymap"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn root(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(rel)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// Small images and few photons, so that a frame takes milliseconds.
+const SMALL: [&str; 9] = [
+    "--width",
+    "16",
+    "--height",
+    "12",
+    "--spp",
+    "1",
+    "--photons",
+    "2000",
+    "--quiet",
+];
+
+/// `raymap animate` on the Cornell box with the sliding block, writing `out` (a pattern).
+fn animate(out: &Path, extra: &[&str]) -> Output {
+    animate_with(&root("animations/cornell-block-slide.json"), out, extra)
+}
+
+/// `raymap animate` on the Cornell box with the animation file `anim`.
+fn animate_with(anim: &str, out: &Path, extra: &[&str]) -> Output {
+    let scene = root("scenes/cornell-box.gltf");
+    let out = out.to_string_lossy().into_owned();
+    let mut args = vec![
+        "animate",
+        scene.as_str(),
+        "--animation",
+        anim,
+        "-o",
+        out.as_str(),
+    ];
+    args.extend_from_slice(&SMALL);
+    args.extend_from_slice(extra);
+    raymap(&args)
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "status {:?}, stderr: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .expect("readable directory")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+fn frame(dir: &Path, n: u32) -> PathBuf {
+    dir.join(format!("f_{n:04}.exr"))
+}
+
+#[test]
+fn frames_are_written_with_stats_and_verified() {
+    let dir = tempfile::tempdir().unwrap();
+    let stats = dir.path().join("stats.json");
+    let o = animate(
+        &dir.path().join("f_####.exr"),
+        &[
+            "--frames",
+            "0..3",
+            "--verify",
+            "--json",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+    );
+    ok(&o);
+    assert_eq!(
+        files(dir.path()),
+        ["f_0000.exr", "f_0001.exr", "f_0002.exr", "stats.json"]
+    );
+    let printed: Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    let written: Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).expect("JSON file");
+    assert_eq!(printed, written);
+    assert_eq!(printed["fps"], 24.0);
+    assert_eq!(printed["animation_frames"], 97);
+    let frames = printed["frames"].as_array().expect("frames");
+    assert_eq!(frames.len(), 3);
+    for (i, f) in frames.iter().enumerate() {
+        for key in [
+            "frame",
+            "time_s",
+            "update_ms",
+            "render_ms",
+            "affected_paths",
+            "total_paths",
+            "total_rays",
+            "rays_removed",
+            "rays_added",
+            "mode",
+            "output",
+        ] {
+            assert!(f.get(key).is_some(), "frame {i} lacks {key}: {f}");
+        }
+        assert_eq!(f["frame"], i);
+        assert_eq!(f["verified"], true);
+        assert_eq!(f["total_paths"], 2000);
+        let t = f["time_s"].as_f64().unwrap();
+        assert!((t - i as f64 / 24.0).abs() < 1e-6, "{t}");
+    }
+    assert_eq!(frames[0]["mode"], "initial");
+    // The block moves between frames: some paths, not all, are reshot.
+    for f in &frames[1..] {
+        assert_eq!(f["mode"], "incremental");
+        let affected = f["affected_paths"].as_u64().unwrap();
+        assert!(affected > 0 && affected < 2000, "{f}");
+        assert!(f["update"]["objects_changed"] == 1, "{f}");
+    }
+}
+
+#[test]
+fn chunked_and_full_retrace_runs_equal_one_run_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (one, chunks, full) = (
+        dir.path().join("one"),
+        dir.path().join("chunks"),
+        dir.path().join("full"),
+    );
+    for d in [&one, &chunks, &full] {
+        std::fs::create_dir(d).unwrap();
+    }
+    ok(&animate(&one.join("f_####.exr"), &["--frames", "0..4"]));
+    ok(&animate(&chunks.join("f_####.exr"), &["--frames", "0..2"]));
+    ok(&animate(&chunks.join("f_####.exr"), &["--frames", "2..4"]));
+    ok(&animate(
+        &full.join("f_####.exr"),
+        &["--frames", "0..4", "--full-retrace"],
+    ));
+    let first = std::fs::read(frame(&one, 0)).unwrap();
+    for n in 0..4 {
+        let a = std::fs::read(frame(&one, n)).unwrap();
+        assert_eq!(a, std::fs::read(frame(&chunks, n)).unwrap(), "frame {n}");
+        assert_eq!(a, std::fs::read(frame(&full, n)).unwrap(), "frame {n}");
+        if n > 0 {
+            assert_ne!(a, first, "frame {n} shows the block moved");
+        }
+    }
+}
+
+#[test]
+fn existing_frames_are_skipped_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let pattern = dir.path().join("f_####.exr");
+    let args = ["--frames", "0..3", "--json"];
+    ok(&animate(&pattern, &args));
+    let original: Vec<Vec<u8>> = (0..3)
+        .map(|n| std::fs::read(frame(dir.path(), n)).unwrap())
+        .collect();
+    // Frame 1 replaced by a marker, frame 2 missing: only frame 2 is rendered again, and
+    // it is the same as before although frames 0 and 1 were not.
+    std::fs::write(frame(dir.path(), 1), b"marker").unwrap();
+    std::fs::remove_file(frame(dir.path(), 2)).unwrap();
+    let o = animate(&pattern, &args);
+    ok(&o);
+    let report: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let skipped: Vec<bool> = report["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["skipped"].as_bool().unwrap())
+        .collect();
+    assert_eq!(skipped, [true, true, false]);
+    assert_eq!(std::fs::read(frame(dir.path(), 1)).unwrap(), b"marker");
+    assert_eq!(std::fs::read(frame(dir.path(), 2)).unwrap(), original[2]);
+    let o = animate(&pattern, &["--frames", "0..3", "--json", "--force"]);
+    ok(&o);
+    let report: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(
+        report["frames"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|f| f["skipped"] == false)
+    );
+    for (n, bytes) in original.iter().enumerate() {
+        assert_eq!(&std::fs::read(frame(dir.path(), n as u32)).unwrap(), bytes);
+    }
+}
+
+#[test]
+fn bad_input_is_one_line_exit_1_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let pattern = dir.path().join("f_####.png");
+    let bad_anim = dir.path().join("bad.json");
+    std::fs::write(
+        &bad_anim,
+        r#"{"fps": 24, "nodes": {"no_such_block": {"translation": {"keys": [{"time": 0, "value": [0, 0, 0]}]}}}}"#,
+    )
+    .unwrap();
+    let missing_dir = dir.path().join("missing").join("f_####.png");
+    let single = dir.path().join("single.png");
+    let bad = bad_anim.to_string_lossy().into_owned();
+    let cases: Vec<(&Path, Vec<&str>, &str)> = vec![
+        (&pattern, vec!["--frames", "5..2"], "5..2"),
+        (&pattern, vec!["--frames", "0..500"], "97 frames"),
+        (&pattern, vec!["--frames", "x..3"], "frame number"),
+        (&pattern, vec!["--fps", "0"], "--fps"),
+        (
+            &pattern,
+            vec!["--integrator", "path"],
+            "--integrator raymap",
+        ),
+        (&missing_dir, vec!["--frames", "0..2"], "does not exist"),
+        (&single, vec!["--frames", "0..2"], "`#`"),
+    ];
+    for (out, extra, needle) in cases {
+        let o = animate(out, &extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert_eq!(files(dir.path()), ["bad.json"], "{extra:?} wrote files");
+    }
+    let o = animate_with(&bad, &pattern, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no_such_block") && err.contains("short_block"),
+        "{err}"
+    );
+    assert_eq!(files(dir.path()), ["bad.json"]);
+    // Without an animation file the scene's own animation is used; the box has none.
+    let scene = root("scenes/cornell-box.gltf");
+    let mut args = vec!["animate", scene.as_str()];
+    args.extend_from_slice(&SMALL);
+    let o = raymap(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("no glTF animation"), "{err}");
+}
