@@ -258,3 +258,72 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("no glTF animation"), "{err}");
 }
+
+#[test]
+fn bench_update_json_has_per_frame_timings_and_medians() {
+    let (scene, anim) = (
+        root("scenes/cornell-box.gltf"),
+        root("animations/cornell-block-slide.json"),
+    );
+    let o = raymap(&[
+        "bench",
+        "update",
+        scene.as_str(),
+        "--animation",
+        anim.as_str(),
+        "--frames",
+        "3..6",
+        "--photons",
+        "2000",
+        "--quiet",
+        "--json",
+    ]);
+    ok(&o);
+    let report: Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    for key in [
+        "median_ratio",
+        "median_incremental_ms",
+        "median_full_ms",
+        "median_affected_fraction",
+        "median_search_fraction_of_full",
+        "init_ms",
+        "photons",
+    ] {
+        assert!(report[key].is_number(), "{key}: {report}");
+    }
+    assert_eq!(report["all_equal"], true);
+    let frames = report["frames"].as_array().expect("frames");
+    // Frame 3 initialises; 4 and 5 are timed.
+    assert_eq!(frames.len(), 2);
+    for (f, n) in frames.iter().zip(4..) {
+        assert_eq!(f["frame"], n);
+        for key in [
+            "incremental_ms",
+            "full_ms",
+            "trace_ms",
+            "map_build_ms",
+            "search_ms",
+            "search_fraction_of_full",
+            "affected_fraction",
+        ] {
+            assert!(f[key].as_f64().is_some_and(|v| v >= 0.0), "{key}: {f}");
+        }
+        assert_eq!(f["total_paths"], 2000);
+        let affected = f["affected_paths"].as_u64().unwrap();
+        assert!(affected > 0 && affected < 2000, "{f}");
+        assert_eq!(f["store_equal"], true);
+    }
+    // One frame has nothing to compare against.
+    let o = raymap(&[
+        "bench",
+        "update",
+        scene.as_str(),
+        "--animation",
+        anim.as_str(),
+        "--frames",
+        "3..4",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("at least two frames"));
+}

@@ -8,12 +8,17 @@ use serde_json::json;
 use raymap::baseline::{
     NeighbourSearch, PhotonMapKind, PhotonMapSearch, RayCache, RayCacheSettings, RayMapSearch,
 };
+use raymap::engine::{Engine, EngineSettings};
 use raymap::load::{LoadOptions, load_scene};
+use raymap::math::{Aabb, Vec3};
+use raymap::photon::trace_photons;
 use raymap::photon::trace_photons_with_stats;
 use raymap::raymap::{KnnQuery, Neighbor, RayMap, RayMapSettings};
 use raymap::render::{PreparedScene, visible_points};
 
+use super::frames::{Timeline, parse_frame_range, pose_engine};
 use super::options::SharedOptions;
+use super::progress;
 
 /// `raymap bench …`: measurements printed as JSON.
 #[derive(Debug, Subcommand)]
@@ -23,6 +28,33 @@ pub enum BenchCommand {
     /// structure runs the sequence twice: `first_pass_queries_per_s` includes the ray map's
     /// lazy refinement, `queries_per_s` is the second (steady-state) pass.
     Queries(QueriesArgs),
+    /// Per frame of an animation, the engine's incremental update against a full retrace
+    /// (fresh BVHs and light set, every photon path traced, a new unrefined ray map). The
+    /// first frame initialises the engine and is not timed.
+    Update(UpdateArgs),
+}
+
+/// Arguments of `raymap bench update`.
+#[derive(Debug, Args)]
+pub struct UpdateArgs {
+    /// glTF scene (.gltf or .glb).
+    scene_file: PathBuf,
+    /// Animation file (animations/*.json) [default: the scene's first glTF animation].
+    #[arg(long)]
+    animation: Option<PathBuf>,
+    /// Frames, half-open `A..B` (`A..` to the end), at least two: frame A initialises
+    /// [default: every frame].
+    #[arg(long)]
+    frames: Option<String>,
+    /// Frames per second; overrides an animation file's `fps`, required for glTF
+    /// animations.
+    #[arg(long)]
+    fps: Option<f32>,
+    #[command(flatten)]
+    shared: SharedOptions,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `raymap bench queries`.
@@ -47,6 +79,7 @@ pub struct QueriesArgs {
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Queries(a) => queries(a),
+        BenchCommand::Update(a) => update(a),
     }
 }
 
@@ -270,4 +303,194 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     }
     let _ = serde_json::to_string(&report).context("serialising the report")?;
     Ok(())
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+fn update(a: UpdateArgs) -> anyhow::Result<()> {
+    let s = &a.shared;
+    let range = a
+        .frames
+        .as_deref()
+        .map(parse_frame_range)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+    let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
+    if timeline.frames.len() < 2 {
+        anyhow::bail!(
+            "bench update needs at least two frames (the first initialises), got {}..{}",
+            timeline.frames.start,
+            timeline.frames.end
+        );
+    }
+    let extension = s.extension(rest.bounds().diagonal())?;
+    let settings = EngineSettings {
+        photons: s.photon_settings(),
+        ray_map: RayMapSettings {
+            extension,
+            ..RayMapSettings::DEFAULT
+        },
+        cross_check: false,
+    };
+    let quiet = s.quiet;
+
+    let report = s.with_pool(|| -> anyhow::Result<serde_json::Value> {
+        let first = timeline.frames.start;
+        let t = Instant::now();
+        let mut engine = Engine::new(timeline.pose(&rest, first), settings)?;
+        let init_ms = ms(t);
+        let bar = progress::bar(timeline.frames.len() as u64 - 1, "frames", quiet);
+        let mut frames = Vec::new();
+        for frame in first + 1..timeline.frames.end {
+            let posed = timeline.pose(&rest, frame);
+            // Incremental: hand the edits to the engine and update.
+            let t = Instant::now();
+            pose_engine(&mut engine, &posed)?;
+            let st = engine.update()?;
+            let incremental_ms = ms(t);
+            // Full: what `Engine::new` does, by phase (the scene copy is not timed).
+            let copy = posed.clone();
+            let t = Instant::now();
+            let prepared = PreparedScene::new(copy);
+            let prepare_ms = ms(t);
+            let t = Instant::now();
+            let store = trace_photons(&prepared, &settings.photons);
+            let trace_ms = ms(t);
+            let t = Instant::now();
+            let bounds = prepared.scene.bounds();
+            let root = if bounds.is_empty() {
+                Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0))
+            } else {
+                RayMap::root_box_for(bounds, extension)
+            };
+            let map = RayMap::new(&store, root, settings.ray_map);
+            let map_build_ms = ms(t);
+            let full_ms = prepare_ms + trace_ms + map_build_ms;
+            let equal = engine.store().first_difference(&store).is_none();
+            drop((map, store, prepared));
+            let total = engine.store().path_count() as u64;
+            frames.push(json!({
+                "frame": frame,
+                "time_s": timeline.time(frame),
+                "incremental_ms": incremental_ms,
+                "full_ms": full_ms,
+                "ratio_full_over_incremental": full_ms / incremental_ms,
+                "prepare_ms": prepare_ms,
+                "trace_ms": trace_ms,
+                "map_build_ms": map_build_ms,
+                "affected_paths": st.affected_paths,
+                "total_paths": total,
+                "affected_fraction": st.affected_paths as f64 / total.max(1) as f64,
+                "rays_removed": st.rays_removed,
+                "rays_added": st.rays_added,
+                "total_rays": engine.store().ray_count(),
+                "accel_ms": st.accel_ms,
+                "search_ms": st.search_ms,
+                "search_fraction_of_full": st.search_ms / full_ms,
+                "exact_ms": st.exact_ms,
+                "retrace_ms": st.retrace_ms,
+                "map_ms": st.map_ms,
+                "map_rebuilt": st.map_rebuilt,
+                "scan_fallbacks": st.scan_fallbacks,
+                "store_equal": equal,
+            }));
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+        }
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        let column = |key: &str| -> Vec<f64> {
+            frames
+                .iter()
+                .map(|f| f[key].as_f64().unwrap_or(f64::NAN))
+                .collect()
+        };
+        Ok(json!({
+            "scene": a.scene_file,
+            "animation": timeline.animation.name(),
+            "fps": timeline.fps,
+            "first_frame": first,
+            "end_frame": timeline.frames.end,
+            "photons": settings.photons.photons,
+            "seed": settings.photons.seed,
+            "threads": rayon::current_num_threads(),
+            "init_ms": init_ms,
+            "median_ratio": median(&mut column("ratio_full_over_incremental")),
+            "median_incremental_ms": median(&mut column("incremental_ms")),
+            "median_full_ms": median(&mut column("full_ms")),
+            "median_affected_fraction": median(&mut column("affected_fraction")),
+            "median_search_ms": median(&mut column("search_ms")),
+            "median_search_fraction_of_full": median(&mut column("search_fraction_of_full")),
+            "all_equal": frames.iter().all(|f| f["store_equal"] == true),
+            "frames": frames,
+        }))
+    })??;
+
+    if a.json {
+        println!("{report:#}");
+    } else {
+        println!(
+            "{} paths, frames {}..{} (frame {} initialises in {:.0} ms)",
+            report["photons"],
+            report["first_frame"],
+            report["end_frame"],
+            report["first_frame"],
+            report["init_ms"].as_f64().unwrap_or(f64::NAN)
+        );
+        println!("frame  incremental_ms  full_ms  ratio  affected  search_ms  equal");
+        for f in report["frames"].as_array().into_iter().flatten() {
+            let num = |k: &str| f[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{:>5}  {:>14.1}  {:>7.1}  {:>5.2}  {:>7.1}%  {:>9.1}  {}",
+                f["frame"],
+                num("incremental_ms"),
+                num("full_ms"),
+                num("ratio_full_over_incremental"),
+                100.0 * num("affected_fraction"),
+                num("search_ms"),
+                f["store_equal"]
+            );
+        }
+        println!(
+            "median full / incremental = {:.2}; median search = {:.1} % of a full retrace",
+            report["median_ratio"].as_f64().unwrap_or(f64::NAN),
+            100.0
+                * report["median_search_fraction_of_full"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN)
+        );
+    }
+    Ok(())
+}
+
+/// The median of `values` (the mean of the middle two for an even count); NaN when empty.
+#[must_use]
+fn median(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(&mut []).is_nan());
+    }
 }
