@@ -327,3 +327,110 @@ fn bench_update_json_has_per_frame_timings_and_medians() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("at least two frames"));
 }
+
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::new();
+    for c in bytes.chunks(3) {
+        let n = (u32::from(c[0]) << 16)
+            | (u32::from(*c.get(1).unwrap_or(&0)) << 8)
+            | u32::from(*c.get(2).unwrap_or(&0));
+        for i in 0..4 {
+            if i <= c.len() {
+                s.push(A[(n >> (18 - 6 * i) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+/// A diffuse triangle under an emissive one, with a glTF animation `lift` that raises
+/// the emissive triangle 10 cm over one second.
+fn gltf_with_animation(dir: &Path) -> PathBuf {
+    let floats: [f32; 26] = [
+        0., 0., 0., 1., 0., 0., 0., 0., -1., // floor
+        0., 1., 0., 0., 1., -1., 1., 1., 0., // lamp
+        0., 1., // key times, s
+        0., 0., 0., 0., 0.1, 0., // lamp translations, m
+    ];
+    let bytes: Vec<u8> = floats.iter().flat_map(|f| f.to_le_bytes()).collect();
+    let v = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1, 2]}],
+        "nodes": [
+            {"name": "floor", "mesh": 0},
+            {"name": "lamp", "mesh": 1},
+            {"name": "camera", "camera": 0, "translation": [0.3, 0.5, 2.0]}
+        ],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.01}}],
+        "materials": [
+            {"name": "grey", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1], "metallicFactor": 0}},
+            {"name": "light", "emissiveFactor": [1, 1, 1], "doubleSided": true, "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}}
+        ],
+        "meshes": [
+            {"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]},
+            {"primitives": [{"attributes": {"POSITION": 1}, "material": 1}]}
+        ],
+        "animations": [{
+            "name": "lift",
+            "samplers": [{"input": 2, "output": 3, "interpolation": "LINEAR"}],
+            "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}}]
+        }],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, -1], "max": [1, 0, 0]},
+            {"bufferView": 0, "byteOffset": 36, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 1, -1], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0], "max": [1]},
+            {"bufferView": 2, "componentType": 5126, "count": 2, "type": "VEC3"}
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteLength": 72},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 8},
+            {"buffer": 0, "byteOffset": 80, "byteLength": 24}
+        ],
+        "buffers": [{"byteLength": 104, "uri": format!("data:application/octet-stream;base64,{}", base64(&bytes))}]
+    });
+    let p = dir.join("lift.gltf");
+    std::fs::write(&p, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    p
+}
+
+#[test]
+fn gltf_animations_play_at_the_given_frame_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = gltf_with_animation(dir.path());
+    let scene = scene.to_str().unwrap();
+    let out = dir.path().join("l_##.exr");
+    let out = out.to_str().unwrap();
+    let mut args = vec!["animate", scene, "-o", out];
+    args.extend_from_slice(&SMALL);
+    // glTF animations carry no frame rate.
+    let o = raymap(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("--fps") && err.contains("lift"), "{err}");
+    assert_eq!(files(dir.path()), ["lift.gltf"]);
+    // At 2 fps the one-second animation has frames 0, 1 and 2.
+    args.extend_from_slice(&["--fps", "2", "--verify", "--json"]);
+    let o = raymap(&args);
+    ok(&o);
+    let report: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["animation"], "lift");
+    assert_eq!(report["animation_frames"], 3);
+    let frames = report["frames"].as_array().unwrap();
+    let times: Vec<f64> = frames
+        .iter()
+        .map(|f| f["time_s"].as_f64().unwrap())
+        .collect();
+    assert_eq!(times, [0.0, 0.5, 1.0]);
+    for f in &frames[1..] {
+        assert_eq!(f["edits"], 1, "{f}");
+        assert_eq!(f["verified"], true, "{f}");
+    }
+    assert_eq!(
+        files(dir.path()),
+        ["l_00.exr", "l_01.exr", "l_02.exr", "lift.gltf"]
+    );
+}
