@@ -32,16 +32,13 @@ def row(label, name):
             f"{reg['edge']['lum_ratio']:.3f}",
             f"{reg['non_edge']['lum_ratio']:.3f}",
         ]
-    _, r = load(name, "total")
-    ph = r["phases"]
-    cells += [f"{ph['photon_s']:.2f}", f"{ph['tree_s']:.2f}", f"{ph['render_s']:.2f}"]
     return "| " + " | ".join(cells) + " |"
 
 
 head = (
     "| method | indirect rel_mse | edge rel_mse | edge lum | non-edge lum "
-    "| total rel_mse | edge rel_mse | edge lum | non-edge lum | photons s | tree s | render s |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "| total rel_mse | edge rel_mse | edge lum | non-edge lum |\n"
+    "|---|---|---|---|---|---|---|---|---|"
 )
 methods = [
     ("ray map, disc", "raymap-disc"),
@@ -64,7 +61,9 @@ if rows:
     print(f"\n### photon count (ray map, disc, k = 50)\n\n{head}")
     print("\n".join(rows))
 
-rows = [row(f"extension {e} m", f"cornell-raymap-ext-{e}") for e in ("0", "0.001", "0.005", "0.01", "0.02", "0.05")]
+rows = [row(f"extension {e} m", f"cornell-raymap-ext-{e}") for e in ("0", "0.0001", "0.001", "0.005")]
+rows.append(row("extension 0.0096 m (default)", "cornell-raymap-disc"))
+rows += [row(f"extension {e} m", f"cornell-raymap-ext-{e}") for e in ("0.02", "0.05")]
 rows = [r for r in rows if r]
 if rows:
     print(f"\n### extension (ray map, disc, 200k photons, k = 50)\n\n{head}")
