@@ -348,7 +348,10 @@ impl DensityMaps {
         // advance; their queries scan the leaves they reach unsplit.
         if let DensitySource::RayMap(metric) = settings.source {
             let mut scratch = Scratch::default();
-            for (_, v) in visible_points(scene, camera, render.width, render.height, render.seed) {
+            let points = visible_points(scene, camera, render.width, render.height, render.seed);
+            // Every other pixel in each direction: the leaves a pixel's query splits serve
+            // its neighbours too, so a quarter of the queries refines nearly the same tree.
+            for (_, v) in points.iter().filter(|((x, y), _)| x % 2 == 0 && y % 2 == 0) {
                 let n = front_normal(v.si.ng, v.wo);
                 maps.global.warm(v.si.p, n, metric, &mut scratch);
                 maps.caustic.warm(v.si.p, n, metric, &mut scratch);
