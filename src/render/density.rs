@@ -345,7 +345,7 @@ impl DensityMaps {
         };
         // Refine the lazy trees where the camera looks, in tile order (sequentially: the
         // render then queries them read-only in parallel). Gather points are not known in
-        // advance; their queries scan the leaves they reach unsplit.
+        // advance, which is why final gathering builds its trees eagerly instead.
         if let DensitySource::RayMap(metric) = settings.source {
             let mut scratch = Scratch::default();
             let points = visible_points(scene, camera, render.width, render.height, render.seed);
