@@ -10,7 +10,6 @@ use raymap::color::Rgb;
 use raymap::engine::{Engine, EngineSettings, MeshSource, NewObject, ObjectRef};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Aabb, Affine3A, Vec3};
-use raymap::paths::{PathStore, StoredRay};
 use raymap::photon::{PhotonSettings, trace_photons};
 use raymap::raymap::{KnnQuery, KnnState, Metric, QueryScratch, RayMap};
 use raymap::render::PreparedScene;
@@ -68,49 +67,13 @@ fn settings(photons: u32, seed: u64) -> EngineSettings {
     }
 }
 
-/// Every bit of a stored ray.
-fn bits(r: &StoredRay) -> [u32; 14] {
-    let [ox, oy, oz] = r.origin.to_array().map(f32::to_bits);
-    let [dx, dy, dz] = r.dir.to_array().map(f32::to_bits);
-    let [pr, pg, pb] = r.power.0.map(f32::to_bits);
-    [
-        ox,
-        oy,
-        oz,
-        dx,
-        dy,
-        dz,
-        r.length.to_bits(),
-        pr,
-        pg,
-        pb,
-        r.path,
-        r.end_instance,
-        u32::from(r.bounce),
-        u32::from(r.flags.0),
-    ]
-}
-
-fn path_bits(store: &PathStore, i: u32) -> Vec<[u32; 14]> {
-    store
-        .path(i)
-        .rays
-        .iter()
-        .map(|&k| bits(store.ray(k).expect("live ray")))
-        .collect()
-}
-
 /// The store equals a full retrace of the current scene (fresh BVHs and light set) in
 /// path order, light and every bit of every ray.
 fn assert_equals_full_retrace(engine: &Engine) {
     let fresh = PreparedScene::new(engine.scene().clone());
     let full = trace_photons(&fresh, &engine.settings().photons);
-    let store = engine.store();
-    assert_eq!(store.path_count(), full.path_count());
-    assert_eq!(store.ray_count(), full.ray_count(), "ray counts differ");
-    for i in 0..full.path_count() as u32 {
-        assert_eq!(store.path(i).light, full.path(i).light, "light of path {i}");
-        assert_eq!(path_bits(store, i), path_bits(&full, i), "rays of path {i}");
+    if let Some(d) = engine.store().first_difference(&full) {
+        panic!("the store differs from a full retrace: {d}");
     }
 }
 

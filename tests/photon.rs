@@ -108,29 +108,6 @@ fn load(name: &str) -> PreparedScene {
     PreparedScene::new(load_scene(&path, &LoadOptions::default()).expect("bundled scene"))
 }
 
-/// Every bit of a stored ray.
-fn bits(r: &StoredRay) -> [u32; 14] {
-    let [ox, oy, oz] = r.origin.to_array().map(f32::to_bits);
-    let [dx, dy, dz] = r.dir.to_array().map(f32::to_bits);
-    let [pr, pg, pb] = r.power.0.map(f32::to_bits);
-    [
-        ox,
-        oy,
-        oz,
-        dx,
-        dy,
-        dz,
-        r.length.to_bits(),
-        pr,
-        pg,
-        pb,
-        r.path,
-        r.end_instance,
-        u32::from(r.bounce),
-        u32::from(r.flags.0),
-    ]
-}
-
 fn path_rays(store: &PathStore, i: u32) -> Vec<StoredRay> {
     store
         .path(i)
@@ -665,7 +642,7 @@ fn retraced_suffixes_are_bit_identical() {
             joined.extend(suffix);
             assert_eq!(joined.len(), rays.len(), "path {i} cut {cut}");
             for (a, b) in joined.iter().zip(&rays) {
-                assert_eq!(bits(a), bits(b), "path {i} cut {cut}");
+                assert_eq!(a.to_bits(), b.to_bits(), "path {i} cut {cut}");
             }
             cuts += 1;
         }
@@ -678,7 +655,7 @@ fn store_bits(store: &PathStore) -> Vec<(u32, Vec<[u32; 14]>)> {
         .map(|i| {
             (
                 store.path(i).light,
-                path_rays(store, i).iter().map(bits).collect(),
+                path_rays(store, i).iter().map(StoredRay::to_bits).collect(),
             )
         })
         .collect()
@@ -711,7 +688,7 @@ fn store_does_not_depend_on_the_thread_count() {
     for i in (0..20_000).step_by(97) {
         let (light, rays) = trace_path(&scene, &settings, i);
         assert_eq!(light, one.path(i).light);
-        let alone: Vec<_> = rays.iter().map(bits).collect();
+        let alone: Vec<_> = rays.iter().map(StoredRay::to_bits).collect();
         assert_eq!(alone, store_bits(&one)[i as usize].1);
     }
 }

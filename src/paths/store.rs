@@ -166,7 +166,7 @@ impl PathStore {
                 && a.rays.len() == b.rays.len()
                 && a.rays.iter().zip(&b.rays).all(|(&ka, &kb)| {
                     match (self.rays.get(ka), other.rays.get(kb)) {
-                        (Some(ra), Some(rb)) => ray_bits(ra) == ray_bits(rb),
+                        (Some(ra), Some(rb)) => ra.to_bits() == rb.to_bits(),
                         _ => false,
                     }
                 });
@@ -207,29 +207,6 @@ impl std::fmt::Display for StoreDifference {
             StoreDifference::Path(i) => write!(f, "path {i} differs"),
         }
     }
-}
-
-/// Every bit of a stored ray, so that −0 ≠ +0 and NaNs compare by payload.
-fn ray_bits(r: &StoredRay) -> [u32; 14] {
-    let [ox, oy, oz] = r.origin.to_array().map(f32::to_bits);
-    let [dx, dy, dz] = r.dir.to_array().map(f32::to_bits);
-    let [pr, pg, pb] = r.power.0.map(f32::to_bits);
-    [
-        ox,
-        oy,
-        oz,
-        dx,
-        dy,
-        dz,
-        r.length.to_bits(),
-        pr,
-        pg,
-        pb,
-        r.path,
-        r.end_instance,
-        u32::from(r.bounce),
-        u32::from(r.flags.0),
-    ]
 }
 
 #[cfg(test)]

@@ -72,6 +72,31 @@ impl StoredRay {
         }
     }
 
+    /// Every bit of the ray, field by field, so that comparisons tell −0 from +0 and NaNs
+    /// by payload (what "the same ray set" means for incremental updates and retraces).
+    #[must_use]
+    pub fn to_bits(&self) -> [u32; 14] {
+        let [ox, oy, oz] = self.origin.to_array().map(f32::to_bits);
+        let [dx, dy, dz] = self.dir.to_array().map(f32::to_bits);
+        let [pr, pg, pb] = self.power.0.map(f32::to_bits);
+        [
+            ox,
+            oy,
+            oz,
+            dx,
+            dy,
+            dz,
+            self.length.to_bits(),
+            pr,
+            pg,
+            pb,
+            self.path,
+            self.end_instance,
+            u32::from(self.bounce),
+            u32::from(self.flags.0),
+        ]
+    }
+
     /// The end point, if the ray ended on a surface.
     #[must_use]
     pub fn end(&self) -> Option<Vec3> {

@@ -147,6 +147,8 @@ pub struct RayMap {
     exhausted_epoch: Option<u32>,
     stats: MapStats,
     split_vals: Vec<f32>,
+    /// Node stack reused by insert and remove walks (no allocation per ray).
+    walk_stack: Vec<u32>,
 }
 
 impl RayMap {
@@ -169,6 +171,7 @@ impl RayMap {
             exhausted_epoch: None,
             stats: MapStats::default(),
             split_vals: Vec::new(),
+            walk_stack: Vec::new(),
         };
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());

@@ -18,33 +18,11 @@ impl RayMap {
     pub fn remove_batch(&mut self, rays: &[(RayKey, StoredRay)]) -> usize {
         // The leaves the rays' segments reach, found as `remove` finds them.
         let mut leaves: HashSet<u32> = HashSet::new();
-        let mut stack = Vec::new();
         for (_, ray) in rays {
-            let Some(seg) = self.seg(ray) else {
-                continue;
-            };
-            stack.clear();
-            stack.push(0u32);
-            while let Some(i) = stack.pop() {
-                match self.arena.nodes[i as usize].kind {
-                    NodeKind::Spatial { children, .. } => {
-                        for c in [children, children + 1] {
-                            let b = self.padded(&self.arena.nodes[c as usize].bounds);
-                            if seg.overlaps(&b) {
-                                stack.push(c);
-                            }
-                        }
-                    }
-                    NodeKind::Directional {
-                        axis,
-                        threshold,
-                        children,
-                    } => stack.push(children + u32::from(seg.d[axis as usize] >= threshold)),
-                    NodeKind::Leaf { .. } => {
-                        leaves.insert(i);
-                    }
-                    NodeKind::Free => debug_assert!(false, "free node reached"),
-                }
+            if let Some(seg) = self.seg(ray) {
+                self.walk_no_grow(&seg, |i, _| {
+                    leaves.insert(i);
+                });
             }
         }
         // Filter each reached leaf once. A bit per slot index screens out almost every

@@ -26,7 +26,7 @@ impl RayMap {
             return false;
         };
         let mut added = 0;
-        self.walk(&seg, |node_kind| {
+        self.walk(&seg, |_, node_kind| {
             if let NodeKind::Leaf { refs, settled } = node_kind {
                 debug_assert!(!refs.iter().any(|r| r.key == key), "key inserted twice");
                 refs.push(LeafRay { seg, key });
@@ -50,7 +50,7 @@ impl RayMap {
             return 0;
         };
         let mut removed = 0;
-        self.walk_no_grow(&seg, |node_kind| {
+        self.walk_no_grow(&seg, |_, node_kind| {
             if let NodeKind::Leaf { refs, .. } = node_kind
                 && let Some(p) = refs.iter().position(|r| r.key == key)
             {
@@ -63,18 +63,20 @@ impl RayMap {
     }
 
     /// Visits every node the segment reaches, growing each one's direction bounds, and
-    /// calls `leaf` on the leaves.
-    fn walk(&mut self, seg: &Seg, leaf: impl FnMut(&mut NodeKind)) {
+    /// calls `leaf` with each leaf's index and kind.
+    fn walk(&mut self, seg: &Seg, leaf: impl FnMut(u32, &mut NodeKind)) {
         self.walk_impl(seg, true, leaf);
     }
 
     /// Like [`RayMap::walk`] without touching the direction bounds.
-    fn walk_no_grow(&mut self, seg: &Seg, leaf: impl FnMut(&mut NodeKind)) {
+    pub(super) fn walk_no_grow(&mut self, seg: &Seg, leaf: impl FnMut(u32, &mut NodeKind)) {
         self.walk_impl(seg, false, leaf);
     }
 
-    fn walk_impl(&mut self, seg: &Seg, grow: bool, mut leaf: impl FnMut(&mut NodeKind)) {
-        let mut stack = vec![0u32];
+    fn walk_impl(&mut self, seg: &Seg, grow: bool, mut leaf: impl FnMut(u32, &mut NodeKind)) {
+        let mut stack = std::mem::take(&mut self.walk_stack);
+        stack.clear();
+        stack.push(0);
         while let Some(i) = stack.pop() {
             let node = &mut self.arena.nodes[i as usize];
             if grow {
@@ -97,10 +99,11 @@ impl RayMap {
                     let right = seg.d[axis as usize] >= threshold;
                     stack.push(children + u32::from(right));
                 }
-                NodeKind::Leaf { .. } => leaf(&mut node.kind),
+                NodeKind::Leaf { .. } => leaf(i, &mut node.kind),
                 NodeKind::Free => debug_assert!(false, "free node reached"),
             }
         }
+        self.walk_stack = stack;
     }
 }
 

@@ -13,9 +13,8 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use rayon::prelude::*;
-
 use super::density::{DensityMaps, QueryOrder, Scratch, front_normal};
+use super::film::render_tiles;
 use crate::color::Rgb;
 use crate::image::Image;
 use crate::math::{Frame, Ray, Vec2, offset_origin};
@@ -24,9 +23,6 @@ use crate::render::{
 };
 use crate::sampling::{CounterRng, Domain, sample_cosine_hemisphere};
 use crate::scene::Camera;
-
-/// Side length of the square tiles rendered as parallel tasks, pixels.
-const TILE: u32 = 16;
 
 /// Per-thread time accounting, nanoseconds.
 #[derive(Default)]
@@ -49,11 +45,6 @@ pub fn render_density(
 ) -> Image {
     let start = Instant::now();
     let (w, h) = (settings.width, settings.height);
-    let tiles_x = w.div_ceil(TILE);
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
-        .flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty)))
-        .collect();
-    let done = AtomicU64::new(0);
     let (query_ns, direct_ns, thread_ns, queries) = (
         AtomicU64::new(0),
         AtomicU64::new(0),
@@ -61,49 +52,32 @@ pub fn render_density(
         AtomicU64::new(0),
     );
     let maps_ref = &*maps;
-    let rendered: Vec<(u32, u32, Vec<Rgb>)> = tiles
-        .par_iter()
-        .map_init(Scratch::default, |scratch, &(tx, ty)| {
-            let tile_start = Instant::now();
-            let mut clock = Clock::default();
-            let (x0, y0) = (tx * TILE, ty * TILE);
-            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-            let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
-                    let mut sum = Rgb::BLACK;
-                    for s in 0..settings.spp {
-                        let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
-                        let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
-                        let ray = camera.generate_ray(film, w, h);
-                        let l = sample_radiance(
-                            scene, maps_ref, ray, settings, &mut rng, scratch, &mut clock,
-                        );
-                        if l.is_finite() {
-                            sum += l;
-                        }
-                    }
-                    px.push(sum / settings.spp as f32);
+    let image = render_tiles(w, h, Scratch::default, progress, |scratch, tile| {
+        let tile_start = Instant::now();
+        let mut clock = Clock::default();
+        let mut px = Vec::with_capacity(tile.pixel_count());
+        for (x, y) in tile.pixels() {
+            let pixel = u64::from(y) * u64::from(w) + u64::from(x);
+            let mut sum = Rgb::BLACK;
+            for s in 0..settings.spp {
+                let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
+                let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
+                let ray = camera.generate_ray(film, w, h);
+                let l = sample_radiance(
+                    scene, maps_ref, ray, settings, &mut rng, scratch, &mut clock,
+                );
+                if l.is_finite() {
+                    sum += l;
                 }
             }
-            query_ns.fetch_add(clock.query_ns, Ordering::Relaxed);
-            direct_ns.fetch_add(clock.direct_ns, Ordering::Relaxed);
-            queries.fetch_add(clock.queries, Ordering::Relaxed);
-            thread_ns.fetch_add(elapsed_ns(tile_start), Ordering::Relaxed);
-            progress(done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64);
-            (tx, ty, px)
-        })
-        .collect();
-    let mut image = Image::new(w as usize, h as usize);
-    for (tx, ty, px) in rendered {
-        let (x0, y0) = (tx * TILE, ty * TILE);
-        let tw = (x0 + TILE).min(w) - x0;
-        for (i, p) in px.into_iter().enumerate() {
-            let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
-            image.set(x as usize, y as usize, p.0);
+            px.push(sum / settings.spp as f32);
         }
-    }
+        query_ns.fetch_add(clock.query_ns, Ordering::Relaxed);
+        direct_ns.fetch_add(clock.direct_ns, Ordering::Relaxed);
+        queries.fetch_add(clock.queries, Ordering::Relaxed);
+        thread_ns.fetch_add(elapsed_ns(tile_start), Ordering::Relaxed);
+        px
+    });
     let st = &mut maps.stats;
     st.render_s = start.elapsed().as_secs_f64();
     st.query_thread_s = query_ns.into_inner() as f64 * 1e-9;

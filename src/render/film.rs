@@ -92,56 +92,102 @@ pub fn render_image(
         ..Default::default()
     };
     let (w, h) = (settings.width, settings.height);
-    let tiles_x = w.div_ceil(TILE);
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
-        .flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty)))
-        .collect();
-    let done = AtomicU64::new(0);
     let nonfinite = AtomicU64::new(0);
-    let rendered: Vec<(u32, u32, Vec<Rgb>)> = tiles
-        .par_iter()
-        .map(|&(tx, ty)| {
-            let (x0, y0) = (tx * TILE, ty * TILE);
-            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-            let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+    let image = render_tiles(
+        w,
+        h,
+        || (),
+        progress,
+        |(), tile| {
+            let mut px = Vec::with_capacity(tile.pixel_count());
             let mut bad = 0;
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
-                    let mut sum = Rgb::BLACK;
-                    for s in 0..settings.spp {
-                        let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
-                        let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
-                        let ray = camera.generate_ray(film, w, h);
-                        let l = tracer.li(scene, ray, &mut rng);
-                        if l.is_finite() {
-                            sum += l;
-                        } else {
-                            bad += 1;
-                        }
+            for (x, y) in tile.pixels() {
+                let pixel = u64::from(y) * u64::from(w) + u64::from(x);
+                let mut sum = Rgb::BLACK;
+                for s in 0..settings.spp {
+                    let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
+                    let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
+                    let ray = camera.generate_ray(film, w, h);
+                    let l = tracer.li(scene, ray, &mut rng);
+                    if l.is_finite() {
+                        sum += l;
+                    } else {
+                        bad += 1;
                     }
-                    px.push(sum / settings.spp as f32);
                 }
+                px.push(sum / settings.spp as f32);
             }
             nonfinite.fetch_add(bad, Ordering::Relaxed);
-            let n = done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64;
-            progress(n);
-            (tx, ty, px)
-        })
-        .collect();
-    let mut image = Image::new(w as usize, h as usize);
-    for (tx, ty, px) in rendered {
-        let (x0, y0) = (tx * TILE, ty * TILE);
-        let tw = (x0 + TILE).min(w) - x0;
-        for (i, p) in px.into_iter().enumerate() {
-            let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
-            image.set(x as usize, y as usize, p.0);
-        }
-    }
+            px
+        },
+    );
     let stats = RenderStats {
         samples: u64::from(w) * u64::from(h) * u64::from(settings.spp),
         nonfinite_samples: nonfinite.into_inner(),
         render_s: start.elapsed().as_secs_f64(),
     };
     (image, stats)
+}
+
+/// A rectangle of pixels, `[x0, x1) × [y0, y1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Tile {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Tile {
+    pub fn pixel_count(&self) -> usize {
+        ((self.x1 - self.x0) * (self.y1 - self.y0)) as usize
+    }
+
+    /// The tile's pixels, row by row.
+    pub fn pixels(self) -> impl Iterator<Item = (u32, u32)> {
+        (self.y0..self.y1).flat_map(move |y| (self.x0..self.x1).map(move |x| (x, y)))
+    }
+}
+
+/// Renders a `w × h` image as [`TILE`]-sized tiles in parallel on the current rayon pool:
+/// `shade(state, tile)` returns the tile's pixels row by row, with `state` made by `init`
+/// once per worker split (scratch memory); `progress(pixels_done)` is called after each
+/// tile. Tiles are independent, so the image does not depend on the thread count.
+pub(crate) fn render_tiles<S>(
+    w: u32,
+    h: u32,
+    init: impl Fn() -> S + Sync + Send,
+    progress: &(dyn Fn(u64) + Sync),
+    shade: impl Fn(&mut S, Tile) -> Vec<Rgb> + Sync + Send,
+) -> Image {
+    let tiles_x = w.div_ceil(TILE);
+    let tiles: Vec<Tile> = (0..h.div_ceil(TILE))
+        .flat_map(|ty| (0..tiles_x).map(move |tx| (tx, ty)))
+        .map(|(tx, ty)| {
+            let (x0, y0) = (tx * TILE, ty * TILE);
+            Tile {
+                x0,
+                y0,
+                x1: (x0 + TILE).min(w),
+                y1: (y0 + TILE).min(h),
+            }
+        })
+        .collect();
+    let done = AtomicU64::new(0);
+    let rendered: Vec<(Tile, Vec<Rgb>)> = tiles
+        .par_iter()
+        .map_init(init, |state, &tile| {
+            let px = shade(state, tile);
+            debug_assert_eq!(px.len(), tile.pixel_count());
+            progress(done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64);
+            (tile, px)
+        })
+        .collect();
+    let mut image = Image::new(w as usize, h as usize);
+    for (tile, px) in rendered {
+        for ((x, y), p) in tile.pixels().zip(px) {
+            image.set(x as usize, y as usize, p.0);
+        }
+    }
+    image
 }
