@@ -433,6 +433,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 "total_rays": engine.store().ray_count(),
                 "accel_ms": st.accel_ms,
                 "search_ms": st.search_ms,
+                "candidates": st.candidates,
                 "search_fraction_of_full": st.search_ms / full_ms,
                 "exact_ms": st.exact_ms,
                 "retrace_ms": st.retrace_ms,

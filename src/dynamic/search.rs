@@ -157,6 +157,11 @@ pub fn material_test(
     } else {
         renumber.len()
     };
+    // How many triangles of each mesh use a changed material, counted once per mesh (a
+    // sorted list beats hashing for the few materials an edit changes).
+    let mut changed_list: Vec<u32> = changed.iter().copied().collect();
+    changed_list.sort_unstable();
+    let mut mesh_hits: Vec<Option<usize>> = vec![None; scene.meshes.len()];
     let mut users: HashMap<u32, (u32, Uses)> = HashMap::new();
     for old in 0..old_count as u32 {
         let new = if renumber.is_empty() {
@@ -167,12 +172,14 @@ pub fn material_test(
         let Some(new) = new.filter(|_| !skip.contains(&old)) else {
             continue;
         };
-        let mesh = &scene.meshes[scene.instances[new as usize].mesh as usize];
-        let hits = mesh
-            .triangle_materials
-            .iter()
-            .filter(|m| changed.contains(m))
-            .count();
+        let m = scene.instances[new as usize].mesh as usize;
+        let mesh = &scene.meshes[m];
+        let hits = *mesh_hits[m].get_or_insert_with(|| {
+            mesh.triangle_materials
+                .iter()
+                .filter(|m| changed_list.binary_search(m).is_ok())
+                .count()
+        });
         if hits == mesh.triangle_materials.len() {
             users.insert(old, (new, Uses::All));
         } else if hits > 0 {

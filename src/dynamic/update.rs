@@ -180,10 +180,7 @@ pub fn update(
     let bounds = prepared.scene.bounds();
     let root = map.bounds();
     if bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max)) {
-        map.remove_batch(&reshot.removed);
-        for &key in &reshot.added {
-            map.insert(store, key);
-        }
+        map.patch(store, &reshot.removed, &reshot.added);
     } else {
         let grown = RayMap::root_box_for(bounds.union(root), map.settings().extension);
         *map = RayMap::new(store, grown, *map.settings());

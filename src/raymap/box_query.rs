@@ -1,17 +1,88 @@
 //! Box queries: every ray whose indexed segment meets an axis-aligned box, as keys only
-//! (the form invalidation of moving objects wants). Same traversal as `range.rs` with the
-//! [`Domain::Box`] domain.
+//! (the form invalidation of moving objects wants).
+//!
+//! The traversal of `range.rs` with one shortcut: below a node whose padded box lies inside
+//! the query box every reference is in the answer (it meets the padded box), so such
+//! nodes are neither split nor tested ray by ray. Splitting there would only multiply the
+//! references met: a swept box spans many leaves, and every ray crossing it would be met
+//! once per leaf.
 
 use super::RayMap;
-use super::build::{Frozen, Lazy};
-use super::range::{Domain, RangeQuery, range_search};
+use super::build::{Access, Frozen, Lazy};
+use super::node::NodeKind;
 use super::scratch::QueryScratch;
 use crate::math::Aabb;
 use crate::paths::{PathStore, RayKey};
 
+/// Stack-entry flag: the node's padded box lies inside the query box.
+const INSIDE: u32 = 1 << 31;
+
+/// True when `inner` lies inside the closed box `outer`.
+fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
+    inner.min.cmpge(outer.min).all() && inner.max.cmple(outer.max).all()
+}
+
+/// The box traversal shared by the lazy and frozen modes; pushes each live ray once.
+fn box_search<A: Access>(
+    acc: &mut A,
+    store: &PathStore,
+    aabb: &Aabb,
+    scratch: &mut QueryScratch,
+    out: &mut Vec<RayKey>,
+) {
+    debug_assert!(!aabb.min.is_nan() && !aabb.max.is_nan());
+    scratch.begin();
+    // The flag of a node the box overlaps, or `None`.
+    let entry = |map: &RayMap, i: u32| {
+        let b = map.padded(&map.arena.nodes[i as usize].bounds);
+        b.overlaps(aabb)
+            .then(|| i | if contains_box(aabb, &b) { INSIDE } else { 0 })
+    };
+    if let Some(e) = entry(acc.map(), 0) {
+        scratch.stack.push(e);
+    }
+    while let Some(e) = scratch.stack.pop() {
+        let (i, inside) = (e & !INSIDE, e & INSIDE != 0);
+        debug_assert!(i < INSIDE, "node index overflows the flag bit");
+        if inside {
+            scratch.stats.nodes_visited += 1;
+        } else {
+            acc.enter(store, i, &mut scratch.stats);
+        }
+        let map = acc.map();
+        let node = &map.arena.nodes[i as usize];
+        if let Some(c) = node.children() {
+            for child in [c, c + 1] {
+                if inside {
+                    scratch.stack.push(child | INSIDE);
+                } else if let Some(e) = entry(map, child) {
+                    scratch.stack.push(e);
+                }
+            }
+            continue;
+        }
+        let NodeKind::Leaf { refs, .. } = &node.kind else {
+            continue;
+        };
+        scratch.stats.rays_tested += refs.len() as u32;
+        for r in refs {
+            if (!inside && !r.seg.overlaps(aabb))
+                || scratch.seen(r.key)
+                || store.ray(r.key).is_none()
+            {
+                continue;
+            }
+            scratch.mark(r.key);
+            scratch.stats.rays_scored += 1;
+            out.push(r.key);
+        }
+    }
+}
+
 impl RayMap {
     /// Keys of every ray whose indexed segment meets the closed box `aabb` (metres) into
-    /// `out` (cleared; unordered). Splits the leaves the query reaches as needed. Parts of
+    /// `out` (cleared; unordered). Splits the leaves the query reaches as needed, except
+    /// inside the box. Parts of
     /// rays outside the root box are not indexed, so they are never found.
     pub fn rays_in_box(
         &mut self,
@@ -21,10 +92,7 @@ impl RayMap {
         out: &mut Vec<RayKey>,
     ) {
         out.clear();
-        let q = RangeQuery::new(Domain::Box { aabb });
-        range_search(&mut Lazy::begin(self), store, &q, scratch, |k, _| {
-            out.push(k)
-        });
+        box_search(&mut Lazy::begin(self), store, &aabb, scratch, out);
     }
 
     /// Like [`RayMap::rays_in_box`] without modifying the map.
@@ -36,7 +104,6 @@ impl RayMap {
         out: &mut Vec<RayKey>,
     ) {
         out.clear();
-        let q = RangeQuery::new(Domain::Box { aabb });
-        range_search(&mut Frozen(self), store, &q, scratch, |k, _| out.push(k));
+        box_search(&mut Frozen(self), store, &aabb, scratch, out);
     }
 }

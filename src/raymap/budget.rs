@@ -137,6 +137,7 @@ impl RayMap {
         self.arena.nodes[i as usize].kind = NodeKind::Leaf {
             refs,
             settled: false,
+            stale: 0,
         };
         self.stats.collapses += 1;
     }

@@ -113,7 +113,7 @@ impl RayMap {
     pub(crate) fn wants_split(&self, i: u32) -> bool {
         let node = &self.arena.nodes[i as usize];
         match &node.kind {
-            NodeKind::Leaf { refs, settled } => {
+            NodeKind::Leaf { refs, settled, .. } => {
                 !settled
                     && refs.len() > self.settings.max_leaf_rays
                     && node.depth < self.settings.max_depth
@@ -156,7 +156,11 @@ impl RayMap {
         };
         let Some(plan) = plan else {
             let settled = n > self.settings.max_leaf_rays;
-            self.arena.nodes[idx].kind = NodeKind::Leaf { refs, settled };
+            self.arena.nodes[idx].kind = NodeKind::Leaf {
+                refs,
+                settled,
+                stale: 0,
+            };
             return false;
         };
         // Make room in the budget, or give up for now.
@@ -170,6 +174,7 @@ impl RayMap {
             self.arena.nodes[idx].kind = NodeKind::Leaf {
                 refs,
                 settled: false,
+                stale: 0,
             };
             return false;
         }

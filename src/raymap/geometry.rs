@@ -11,7 +11,7 @@ use crate::raymap::Metric;
 
 /// Direction components smaller than this are treated as parallel to the slab (the ray
 /// moves less than 1e-30 m per metre along that axis).
-const PARALLEL: f32 = 1e-30;
+pub(crate) const PARALLEL: f32 = 1e-30;
 
 /// `a · b` summed in a fixed order (x, y, z) without fused multiply-add, so that the
 /// direction-box bound in [`dir_box_all_back`] is provably monotone against it.

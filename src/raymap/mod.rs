@@ -42,14 +42,16 @@ mod key_set;
 pub(crate) mod knn;
 mod leaf_ray;
 mod node;
+mod patch;
 mod range;
-mod remove_batch;
 mod scratch;
 mod update;
 mod validate;
+mod walk;
 
 pub use budget::{NODE_BYTES, REF_BYTES};
 pub use knn::{CandidateSet, KnnQuery, KnnState, Metric};
+pub use patch::PatchStats;
 pub use range::{Domain, RangeQuery};
 pub use scratch::{QueryScratch, QueryStats};
 
@@ -148,7 +150,13 @@ pub struct RayMap {
     stats: MapStats,
     split_vals: Vec<f32>,
     /// Node stack reused by insert and remove walks (no allocation per ray).
-    walk_stack: Vec<u32>,
+    walk_stack: Vec<walk::WalkEntry>,
+    /// The nodes one insert or remove walk reached (reused likewise).
+    walk_nodes: Vec<u32>,
+    /// Keys of removed rays still referenced as stale by large leaves (see `patch.rs`).
+    deferred: patch::RemovedSet,
+    /// Upper bound of the stale references those keys hold.
+    deferred_refs: usize,
 }
 
 impl RayMap {
@@ -172,6 +180,9 @@ impl RayMap {
             stats: MapStats::default(),
             split_vals: Vec::new(),
             walk_stack: Vec::new(),
+            walk_nodes: Vec::new(),
+            deferred: patch::RemovedSet::default(),
+            deferred_refs: 0,
         };
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());

@@ -18,6 +18,9 @@ pub(crate) enum NodeKind {
         /// A split was tried and refused (no plane separates the rays); cleared whenever
         /// the references change.
         settled: bool,
+        /// How many of `refs` are known stale: rays removed by a batch patch that left the
+        /// leaf unfiltered (see `patch.rs`). Zero after any split, collapse or filter.
+        stale: u32,
     },
     /// A spatial split: left child is `[min, pos]` on `axis`, right is `[pos, max]`.
     Spatial {
@@ -88,6 +91,7 @@ impl Node {
             kind: NodeKind::Leaf {
                 refs,
                 settled: false,
+                stale: 0,
             },
             last_visit: epoch,
             depth,

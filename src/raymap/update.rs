@@ -1,8 +1,7 @@
 //! Incremental updates: inserting and removing rays without rebuilding.
 //!
-//! Both walk the nodes the ray's indexed segment reaches with the same test the splits
-//! use (padded child boxes, the sign of the direction at directional nodes), so they meet
-//! exactly the leaves that reference the ray. An inserted reference carries the ray's
+//! Both walk the nodes the ray's indexed segment reaches as the splits placed it (see
+//! `walk.rs`), so they meet exactly the leaves that reference the ray. An inserted reference carries the ray's
 //! segment copy, computed from the store like every other.
 
 use super::RayMap;
@@ -27,7 +26,7 @@ impl RayMap {
         };
         let mut added = 0;
         self.walk(&seg, |_, node_kind| {
-            if let NodeKind::Leaf { refs, settled } = node_kind {
+            if let NodeKind::Leaf { refs, settled, .. } = node_kind {
                 debug_assert!(!refs.iter().any(|r| r.key == key), "key inserted twice");
                 refs.push(LeafRay { seg, key });
                 *settled = false;
@@ -69,41 +68,26 @@ impl RayMap {
     }
 
     /// Like [`RayMap::walk`] without touching the direction bounds.
-    pub(super) fn walk_no_grow(&mut self, seg: &Seg, leaf: impl FnMut(u32, &mut NodeKind)) {
+    fn walk_no_grow(&mut self, seg: &Seg, leaf: impl FnMut(u32, &mut NodeKind)) {
         self.walk_impl(seg, false, leaf);
     }
 
     fn walk_impl(&mut self, seg: &Seg, grow: bool, mut leaf: impl FnMut(u32, &mut NodeKind)) {
         let mut stack = std::mem::take(&mut self.walk_stack);
-        stack.clear();
-        stack.push(0);
-        while let Some(i) = stack.pop() {
+        let mut reached = std::mem::take(&mut self.walk_nodes);
+        reached.clear();
+        self.walk_segment(seg, &mut stack, |i, _| reached.push(i));
+        for &i in &reached {
             let node = &mut self.arena.nodes[i as usize];
             if grow {
                 node.grow_dir(seg.d);
             }
-            match node.kind {
-                NodeKind::Spatial { children, .. } => {
-                    for c in [children, children + 1] {
-                        let b = self.padded(&self.arena.nodes[c as usize].bounds);
-                        if seg.overlaps(&b) {
-                            stack.push(c);
-                        }
-                    }
-                }
-                NodeKind::Directional {
-                    axis,
-                    threshold,
-                    children,
-                } => {
-                    let right = seg.d[axis as usize] >= threshold;
-                    stack.push(children + u32::from(right));
-                }
-                NodeKind::Leaf { .. } => leaf(i, &mut node.kind),
-                NodeKind::Free => debug_assert!(false, "free node reached"),
+            if let NodeKind::Leaf { .. } = node.kind {
+                leaf(i, &mut node.kind);
             }
         }
         self.walk_stack = stack;
+        self.walk_nodes = reached;
     }
 }
 

@@ -1,0 +1,499 @@
+//! Patching the map in place with many rays at once: the form an incremental update wants
+//! (tens of thousands of rays out, as many in).
+//!
+//! One ray at a time ([`RayMap::insert`], [`RayMap::remove`]) each walk writes to the
+//! nodes it passes and each removal scans the leaves it reaches. Here both batches are
+//! walked read-only in parallel (see `walk.rs`), which yields the reached leaves; then
+//! every reached leaf is filtered once against the removed keys and extended with its new
+//! references, leaves in parallel; last, the direction bounds of the interior nodes are
+//! grown bottom-up to hold their children's. Whatever the thread count, the references
+//! come out in the same order.
+//!
+//! # Deferred filtering of large leaves
+//! Filtering reads every reference of a leaf, and in a lightly refined map a few removed
+//! rays reach every one of its large leaves: removal would cost a scan of the whole map
+//! per frame. So a leaf holding at least [`DEFER_MIN_REFS`] references is not filtered:
+//! it keeps the removed rays as *stale* references (counted in its `stale` field and in
+//! [`RayMap::reference_count`]) and their keys join the map's deferred set. Queries
+//! already ignore stale keys (range and box queries check the store, kNN re-runs an
+//! answer holding one), the next split or collapse of the leaf drops them, and once the
+//! deferred references exceed 1/[`DEFERRED_FRACTION`] of all references every leaf with
+//! stale ones is filtered against the deferred set, which bounds the memory they hold.
+//! Such leaves are ones no query refined, or that cannot split.
+
+use std::collections::HashSet;
+
+use rayon::prelude::*;
+use slotmap::Key;
+
+use super::RayMap;
+use super::geometry::Seg;
+use super::leaf_ray::LeafRay;
+use super::node::NodeKind;
+use crate::paths::{PathStore, RayKey, StoredRay};
+
+/// Rays per parallel walk task (large enough to amortise the task, small enough to balance).
+const WALK_CHUNK: usize = 4096;
+
+/// References one removal walk costs as much as filtering (measured on the Cornell box
+/// block-slide animation: a walk ≈ 0.5 µs, filtering a reference ≈ 2.5 ns).
+const WALK_COST_REFS: usize = 200;
+
+/// Leaves holding at least this many references (4 × the default leaf size: leaves that
+/// a query reaching them would split) defer their filtering.
+const DEFER_MIN_REFS: usize = 256;
+
+/// Deferred references are filtered out once they exceed 1/this of all references.
+const DEFERRED_FRACTION: usize = 8;
+
+/// What one [`RayMap::patch`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PatchStats {
+    /// References dropped from the leaves.
+    pub refs_removed: usize,
+    /// References added to the leaves.
+    pub refs_added: usize,
+    /// Rays of the `added` batch that were indexed (live and inside the root box).
+    pub rays_indexed: usize,
+    /// Leaves filtered or extended.
+    pub leaves_touched: usize,
+    /// References of removed rays left in large leaves for later (see the module docs).
+    pub refs_deferred: usize,
+    /// True when this patch filtered every leaf holding deferred references.
+    pub flushed: bool,
+}
+
+/// A set of removed ray keys, looked up by slot bit first (almost every kept key fails
+/// there).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct RemovedSet {
+    bits: Vec<u64>,
+    keys: HashSet<RayKey>,
+}
+
+impl RemovedSet {
+    fn from_keys(keys: impl IntoIterator<Item = RayKey>) -> Self {
+        let mut set = RemovedSet::default();
+        keys.into_iter().for_each(|k| set.insert(k));
+        set
+    }
+
+    fn insert(&mut self, k: RayKey) {
+        let s = slot(k);
+        if s / 64 >= self.bits.len() {
+            self.bits.resize(s / 64 + 1, 0);
+        }
+        self.bits[s / 64] |= 1 << (s % 64);
+        self.keys.insert(k);
+    }
+
+    fn is_empty(&self) -> bool {
+        self.keys.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.bits.clear();
+        self.keys.clear();
+    }
+
+    #[inline]
+    fn contains(&self, k: RayKey) -> bool {
+        let s = slot(k);
+        self.bits
+            .get(s / 64)
+            .is_some_and(|w| w & (1 << (s % 64)) != 0)
+            && self.keys.contains(&k)
+    }
+}
+
+/// The slot index of a key (the low half of its bits).
+#[inline]
+fn slot(k: RayKey) -> usize {
+    (k.data().as_ffi() & 0xffff_ffff) as usize
+}
+
+impl RayMap {
+    /// Removes every reference to the rays `removed` (keys with the values they had, as
+    /// [`PathStore::truncate_path`] returns them; the store may have dropped them), then
+    /// indexes the live rays `added` of `store` (keys not indexed yet) in their order.
+    /// Large leaves may keep removed rays as stale references for a while (see the module
+    /// docs); answers are as if they were gone.
+    /// Leaves that grow are re-split lazily by later queries; when a budget is set and
+    /// the map grows past it, least recently used subtrees are collapsed.
+    pub fn patch(
+        &mut self,
+        store: &PathStore,
+        removed: &[(RayKey, StoredRay)],
+        added: &[RayKey],
+    ) -> PatchStats {
+        let new_refs: Vec<LeafRay> = added
+            .par_iter()
+            .with_min_len(WALK_CHUNK)
+            .filter_map(|&key| {
+                let seg = self.seg(store.ray(key)?)?;
+                Some(LeafRay { seg, key })
+            })
+            .collect();
+        let stats = self.apply_patch(removed, &new_refs);
+        if stats.refs_added > 0 && !self.fits(0) {
+            self.make_room(store, 0, None);
+        }
+        stats
+    }
+
+    /// Removes every reference to the rays `rays` (keys with the values they had, e.g. from
+    /// [`PathStore::truncate_path`]; the store may already have dropped them). Same answers
+    /// as calling [`RayMap::remove`] for each; large leaves may keep them as stale
+    /// references for a while (see the module docs). Returns the number of references
+    /// dropped now.
+    pub fn remove_batch(&mut self, rays: &[(RayKey, StoredRay)]) -> usize {
+        self.apply_patch(rays, &[]).refs_removed
+    }
+
+    /// The patch itself: drops the references of `removed` (or defers them), appends
+    /// `new_refs`.
+    fn apply_patch(&mut self, removed: &[(RayKey, StoredRay)], new_refs: &[LeafRay]) -> PatchStats {
+        let old_segs: Vec<(RayKey, Seg)> = removed
+            .par_iter()
+            .with_min_len(WALK_CHUNK)
+            .filter_map(|&(key, ref ray)| Some((key, self.seg(ray)?)))
+            .collect();
+        let nodes = self.arena.nodes.len();
+
+        // Removed references per leaf: found by walking the removed rays, or `u32::MAX`
+        // ("filter, count unknown") for every leaf when walking would cost more than
+        // scanning all references (a walk costs about as much as filtering
+        // `WALK_COST_REFS` references).
+        let walk = old_segs.len().saturating_mul(WALK_COST_REFS) < self.ref_total;
+        let mut removals: Vec<u32> = vec![
+            if walk || old_segs.is_empty() {
+                0
+            } else {
+                u32::MAX
+            };
+            nodes
+        ];
+        let mut defer_keys = Vec::new();
+        let mut refs_deferred = 0;
+        if walk {
+            let reached = self.reached_leaves(&old_segs, |(_, s)| s);
+            for &(leaf, _) in reached.iter().flatten() {
+                removals[leaf as usize] += 1;
+            }
+            let defers = |leaf: u32| match &self.arena.nodes[leaf as usize].kind {
+                NodeKind::Leaf { refs, .. } => refs.len() >= DEFER_MIN_REFS,
+                _ => false,
+            };
+            for &(leaf, j) in reached.iter().flatten() {
+                if defers(leaf) {
+                    refs_deferred += 1;
+                    defer_keys.push(old_segs[j as usize].0);
+                }
+            }
+        }
+        let flush = !self.deferred.is_empty()
+            && (self.deferred_refs + refs_deferred) * DEFERRED_FRACTION > self.ref_total;
+        if flush {
+            // Everything removed goes now, with what waited.
+            refs_deferred = 0;
+            defer_keys.clear();
+        }
+        for k in defer_keys {
+            self.deferred.insert(k);
+        }
+        self.deferred_refs += refs_deferred;
+
+        // The new references grouped by leaf in batch order (a counting sort): leaf `i`
+        // takes `new_refs[j]` for `j` in `order[run[i].0..run[i].1]`.
+        let parts = self.reached_leaves(new_refs, |r| &r.seg);
+        let mut run: Vec<(u32, u32)> = vec![(0, 0); nodes];
+        for &(leaf, _) in parts.iter().flatten() {
+            run[leaf as usize].1 += 1;
+        }
+        let mut total = 0;
+        for r in &mut run {
+            let count = r.1;
+            *r = (total, total);
+            total += count;
+        }
+        let mut order = vec![0u32; total as usize];
+        for &(leaf, j) in parts.iter().flatten() {
+            let end = &mut run[leaf as usize].1;
+            order[*end as usize] = j;
+            *end += 1;
+        }
+
+        let gone = RemovedSet::from_keys(removed.iter().map(|(k, _)| *k));
+        let deferred = &self.deferred;
+        let (refs_removed, refs_added, leaves_touched) = self
+            .arena
+            .nodes
+            .par_iter_mut()
+            .zip(removals.par_iter().zip(run.par_iter()))
+            .with_min_len(64)
+            .map(|(node, (&c, &(a, b)))| {
+                let NodeKind::Leaf {
+                    refs,
+                    settled,
+                    stale,
+                } = &mut node.kind
+                else {
+                    return (0, 0, 0);
+                };
+                let old_stale = flush && *stale > 0;
+                if c == 0 && a == b && !old_stale {
+                    return (0, 0, 0);
+                }
+                let before = refs.len();
+                let defer = !flush && c != u32::MAX && before >= DEFER_MIN_REFS;
+                if c > 0 && defer {
+                    *stale += c;
+                } else if c > 0 || old_stale {
+                    // Filtering drops this leaf's earlier stale references too.
+                    if *stale > 0 && !deferred.is_empty() {
+                        refs.retain(|r| !gone.contains(r.key) && !deferred.contains(r.key));
+                    } else {
+                        refs.retain(|r| !gone.contains(r.key));
+                    }
+                    *stale = 0;
+                }
+                let dropped = before - refs.len();
+                let mut dirs = (node.dir_min, node.dir_max);
+                refs.reserve(b as usize - a as usize);
+                for &j in &order[a as usize..b as usize] {
+                    let r = new_refs[j as usize];
+                    dirs = (dirs.0.min(r.seg.d), dirs.1.max(r.seg.d));
+                    refs.push(r);
+                }
+                (node.dir_min, node.dir_max) = dirs;
+                // Changed references may now split; so may stale ones be dropped by a split.
+                *settled = false;
+                (dropped, (b - a) as usize, 1)
+            })
+            .reduce(|| (0, 0, 0), |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2));
+        if flush {
+            self.deferred.clear();
+            self.deferred_refs = 0;
+        }
+        if refs_added > 0 {
+            self.grow_interior_dirs();
+        }
+        self.ref_total = self.ref_total - refs_removed + refs_added;
+        PatchStats {
+            refs_removed,
+            refs_added,
+            rays_indexed: new_refs.len(),
+            leaves_touched,
+            refs_deferred,
+            flushed: flush,
+        }
+    }
+
+    /// Every (leaf, item index) pair of the leaves each item's segment reaches (the walk
+    /// of [`RayMap::insert`]), found in parallel without touching the map: one list per
+    /// chunk of items, chunks in order, each in item order.
+    fn reached_leaves<T: Sync>(
+        &self,
+        items: &[T],
+        seg: impl Fn(&T) -> &Seg + Sync,
+    ) -> Vec<Vec<(u32, u32)>> {
+        items
+            .par_chunks(WALK_CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let base = (c * WALK_CHUNK) as u32;
+                let mut out = Vec::with_capacity(4 * chunk.len());
+                self.walk_batch(chunk, &seg, |i, j| out.push((i, base + j)));
+                out
+            })
+            .collect()
+    }
+
+    /// Grows every interior node's direction bounds to hold its children's (post-order),
+    /// which keeps them conservative after leaves grew.
+    fn grow_interior_dirs(&mut self) {
+        // Pre-order list of interior nodes; visiting it backwards sees children first.
+        let mut order = Vec::new();
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            if let Some(c) = self.arena.nodes[i as usize].children() {
+                order.push(i);
+                stack.extend([c, c + 1]);
+            }
+        }
+        for &i in order.iter().rev() {
+            let c = self.arena.nodes[i as usize].children().unwrap_or(0) as usize;
+            let (l, r) = (&self.arena.nodes[c], &self.arena.nodes[c + 1]);
+            let lo = l.dir_min.min(r.dir_min);
+            let hi = l.dir_max.max(r.dir_max);
+            let n = &mut self.arena.nodes[i as usize];
+            n.dir_min = n.dir_min.min(lo);
+            n.dir_max = n.dir_max.max(hi);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::color::Rgb;
+    use crate::math::{Aabb, Vec3};
+    use crate::paths::{PathStore, StoredRay};
+    use crate::raymap::{RayMap, RayMapSettings};
+
+    fn ray(i: usize) -> StoredRay {
+        let f = i as f32;
+        StoredRay::new(
+            Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
+            Vec3::new((f * 0.11).cos(), (f * 0.3).sin(), (f * 0.7).cos()).normalize(),
+            0.3,
+            Rgb::WHITE,
+        )
+    }
+
+    /// Leaf contents in node order: the full observable state of the references.
+    fn leaves(map: &RayMap) -> Vec<Vec<crate::paths::RayKey>> {
+        map.arena
+            .nodes
+            .iter()
+            .map(|n| match &n.kind {
+                super::NodeKind::Leaf { refs, .. } => refs.iter().map(|r| r.key).collect(),
+                _ => Vec::new(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_patch_equals_removing_and_inserting_one_by_one() {
+        let mut store = PathStore::default();
+        for p in 0..40 {
+            store.push_path(0, (p * 30..p * 30 + 30).map(ray).collect::<Vec<_>>());
+        }
+        let settings = RayMapSettings {
+            max_leaf_rays: 4,
+            ..RayMapSettings::default()
+        };
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let mut batch = RayMap::build_eager(&store, b, settings);
+        let mut single = batch.clone();
+        let mut gone = Vec::new();
+        let mut added = Vec::new();
+        for p in (0..40).step_by(3) {
+            gone.extend(store.truncate_path(p as u32, 7));
+            added.extend(store.append_rays(p as u32, (2000 + p * 50..2000 + p * 50 + 20).map(ray)));
+        }
+        single.remove_batch(&gone);
+        for &k in &added {
+            assert!(single.insert(&store, k));
+        }
+        let stats = batch.patch(&store, &gone, &added);
+        assert_eq!(stats.rays_indexed, added.len());
+        assert_eq!(batch.reference_count(), single.reference_count());
+        assert!(leaves(&batch) == leaves(&single), "leaf contents differ");
+        batch.validate(&store).unwrap();
+        for (a, b) in batch.arena.nodes.iter().zip(&single.arena.nodes) {
+            assert_eq!((a.dir_min, a.dir_max), (b.dir_min, b.dir_max));
+        }
+    }
+
+    #[test]
+    fn batch_removal_equals_one_by_one() {
+        let ray = |i: usize| {
+            let f = i as f32;
+            StoredRay::new(
+                Vec3::new((f * 0.37) % 1.0, (f * 0.61) % 1.0, (f * 0.83) % 1.0),
+                Vec3::new(1.0, (f * 0.3).sin(), (f * 0.7).cos()).normalize(),
+                0.3,
+                Rgb::WHITE,
+            )
+        };
+        let mut store = PathStore::default();
+        for p in 0..20 {
+            store.push_path(0, (p * 30..p * 30 + 30).map(ray).collect::<Vec<_>>());
+        }
+        let settings = RayMapSettings {
+            max_leaf_rays: 4,
+            ..RayMapSettings::default()
+        };
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let mut batch = RayMap::build_eager(&store, b, settings);
+        let mut single = batch.clone();
+        let mut gone = Vec::new();
+        for p in (0..20).step_by(3) {
+            gone.extend(store.truncate_path(p, 10));
+        }
+        let n: usize = gone.iter().map(|(k, r)| single.remove(r, *k)).sum();
+        assert!(n >= gone.len());
+        assert_eq!(batch.remove_batch(&gone), n);
+        assert_eq!(batch.reference_count(), single.reference_count());
+        batch.validate(&store).unwrap();
+    }
+
+    #[test]
+    fn large_leaves_defer_removals_and_answers_stay_exact() {
+        use crate::raymap::{Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery};
+        // Leaves far above DEFER_MIN_REFS: removals are deferred, then flushed.
+        let mut store = PathStore::default();
+        for p in 0..200 {
+            store.push_path(0, (p * 20..p * 20 + 20).map(ray).collect::<Vec<_>>());
+        }
+        let settings = RayMapSettings {
+            max_leaf_rays: 600,
+            ..RayMapSettings::default()
+        };
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let mut map = RayMap::build_eager(&store, b, settings);
+        assert!(map.leaf_count() > 1, "the test wants several large leaves");
+        let mut deferred = 0;
+        let mut flushed = false;
+        for round in 0..80u32 {
+            let mut gone = Vec::new();
+            let mut added = Vec::new();
+            // Few removals against many references: they are walked, not scanned for.
+            for p in [round as usize * 5 % 200, (round as usize * 5 + 101) % 200] {
+                gone.extend(store.truncate_path(p as u32, 15));
+                let first = 10_000 + (round as usize * 200 + p) * 5;
+                added.extend(store.append_rays(p as u32, (first..first + 5).map(ray)));
+            }
+            let stats = map.patch(&store, &gone, &added);
+            deferred += stats.refs_deferred;
+            flushed |= stats.flushed;
+            if round % 4 != 3 {
+                continue;
+            }
+            map.validate(&store).unwrap();
+            // Every answer equals a fresh map's.
+            let mut fresh = RayMap::build_eager(&store, b, settings);
+            let mut scratch = QueryScratch::new();
+            for q in 0..20 {
+                let x = Vec3::new(0.05 * q as f32, 0.5, 0.3 + 0.02 * q as f32);
+                let range = RangeQuery::new(Domain::Sphere { x, r: 0.2 });
+                let (mut a, mut f) = (Vec::new(), Vec::new());
+                map.range_frozen(&store, &range, &mut scratch, &mut a);
+                fresh.range(&store, &range, &mut scratch, &mut f);
+                let keys = |v: &mut Vec<crate::raymap::Neighbor>| {
+                    let mut k: Vec<_> = v.iter().map(|n| n.key).collect();
+                    k.sort_unstable();
+                    k
+                };
+                assert_eq!(keys(&mut a), keys(&mut f));
+                let knn = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
+                let (mut a, mut f) = (Vec::new(), Vec::new());
+                let mut state = KnnState::new();
+                map.knn_frozen(&store, &knn, &mut state, &mut a);
+                fresh.knn(&store, &knn, &mut state, &mut f);
+                let d = |v: &Vec<crate::raymap::Neighbor>| {
+                    v.iter().map(|n| n.distance).collect::<Vec<_>>()
+                };
+                assert_eq!(d(&a), d(&f));
+            }
+        }
+        assert!(deferred > 0, "no removal was deferred");
+        assert!(flushed, "the deferred references were never flushed ({deferred} deferred, {} refs)", map.reference_count());
+        // Stale references stay bounded by the flush rule.
+        let live: usize = store.ray_count();
+        assert!(
+            map.reference_count() * 7 <= live * 8 * 4,
+            "stale references pile up"
+        );
+    }
+}
