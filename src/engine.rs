@@ -160,6 +160,8 @@ pub struct Engine {
     store: PathStore,
     map: RayMap,
     scratch: QueryScratch,
+    /// The last update started the ray map afresh instead of patching it.
+    map_restarted: bool,
     /// Id of each instance of the (edited) scene.
     ids: Vec<ObjectId>,
     /// Id of each instance of the scene the store was traced in (the accelerator's).
@@ -228,6 +230,7 @@ impl Engine {
             store,
             map,
             scratch: QueryScratch::default(),
+            map_restarted: false,
             edited: false,
         })
     }
@@ -516,11 +519,15 @@ impl Engine {
                 store: &mut self.store,
                 map: &mut self.map,
                 scratch: &mut self.scratch,
+                refine_search: !self.map_restarted,
             },
             &changes,
             &self.settings.photons,
             self.settings.cross_check,
         );
+        if !changes.is_empty() {
+            self.map_restarted = stats.map_rebuilt;
+        }
         self.traced_ids.clone_from(&self.ids);
         self.traced_materials
             .clone_from(&self.prepared.scene.materials);

@@ -217,7 +217,8 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
         r#"{"fps": 24, "nodes": {"no_such_block": {"translation": {"keys": [{"time": 0, "value": [0, 0, 0]}]}}}}"#,
     )
     .unwrap();
-    let missing_dir = dir.path().join("missing").join("f_####.png");
+    // A file where the frames' directory would go.
+    let file_as_dir = dir.path().join("bad.json").join("f_####.png");
     let single = dir.path().join("single.png");
     let bad = bad_anim.to_string_lossy().into_owned();
     let cases: Vec<(&Path, Vec<&str>, &str)> = vec![
@@ -230,7 +231,7 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
             vec!["--integrator", "path"],
             "--integrator raymap",
         ),
-        (&missing_dir, vec!["--frames", "0..2"], "does not exist"),
+        (&file_as_dir, vec!["--frames", "0..2"], "is not a directory"),
         (&single, vec!["--frames", "0..2"], "`#`"),
     ];
     for (out, extra, needle) in cases {

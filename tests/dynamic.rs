@@ -188,8 +188,11 @@ fn light_power_changes_recheck_every_emission() {
     light.emission *= 1.5;
     engine.set_material(m, light).unwrap();
     let stats = engine.update().unwrap();
-    assert_eq!(stats.emission_checked_paths, paths);
-    assert!(stats.emission_changed_paths > paths / 2, "{stats:?}");
+    // Every path's light selection moved, so every path is traced again (without first
+    // evaluating each emission, which could only confirm it).
+    assert_eq!(stats.emission_changed_paths, paths, "{stats:?}");
+    assert_eq!(stats.affected_paths, paths, "{stats:?}");
+    assert!(stats.map_rebuilt);
     assert_equals_full_retrace(&engine);
     // Moving the point light without changing its power touches only its own paths.
     let bulb = Light::Point {

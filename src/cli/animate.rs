@@ -6,7 +6,7 @@ use clap::Args;
 use serde_json::json;
 
 use raymap::engine::{Engine, EngineSettings, RenderOptions};
-use raymap::image::{check_output_path, write_image};
+use raymap::image::{check_output_format, check_output_path, write_image};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::photon::trace_photons;
 use raymap::raymap::RayMapSettings;
@@ -14,8 +14,8 @@ use raymap::render::{DensitySource, PreparedScene, RenderSettings};
 use raymap::scene::Camera;
 
 use super::frames::{
-    Timeline, check_parent_dir, frame_path, has_frame_number, parse_frame_range, pose_engine,
-    write_text_atomically,
+    Timeline, check_parent_dir, ensure_parent_dir, frame_path, has_frame_number, parse_frame_range,
+    pose_engine, write_text_atomically,
 };
 use super::options::{Integrator, SharedOptions};
 use super::progress;
@@ -104,6 +104,11 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         );
     }
     let outputs: Vec<(u32, PathBuf)> = frames.map(|f| (f, frame_path(&a.output, f))).collect();
+    // The frames' directory is created (frames/frame_####.png needs no mkdir first).
+    if let Some((_, first)) = outputs.first() {
+        check_output_format(first)?;
+        ensure_parent_dir(first)?;
+    }
     for (_, path) in &outputs {
         check_output_path(path)?;
     }

@@ -221,6 +221,23 @@ pub fn write_text_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
     result
 }
 
+/// Creates the directory `path` would be written in (and its parents) unless it exists;
+/// fails, naming it, when something else stands there or it cannot be created.
+pub fn ensure_parent_dir(path: &Path) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => return Ok(()),
+    };
+    if dir.is_dir() {
+        return Ok(());
+    }
+    if dir.exists() {
+        anyhow::bail!("{}: {} is not a directory", path.display(), dir.display());
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: creating directory {}", path.display(), dir.display()))
+}
+
 /// Fails unless the directory `path` would be written in exists.
 pub fn check_parent_dir(path: &Path) -> anyhow::Result<()> {
     let dir = match path.parent() {

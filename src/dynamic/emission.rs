@@ -27,6 +27,9 @@ pub struct EmissionCheck {
     pub reshoot: Vec<u32>,
     /// Paths whose emitted ray is unchanged but whose light index moved: (path, light).
     pub relabel: Vec<(u32, u32)>,
+    /// Every path's light changed, so every path is to be traced again; `reshoot` and
+    /// `relabel` are left empty (evaluating each emission would only confirm it).
+    pub every_path: bool,
 }
 
 /// What changed that emission reads (edited-scene indices).
@@ -86,6 +89,12 @@ pub fn emission_check(
     let paths: Vec<u32> = (0..store.path_count() as u32)
         .filter(|&i| all || dirty.contains(&store.path(i).light))
         .collect();
+    if paths.len() == store.path_count() && !paths.is_empty() {
+        return EmissionCheck {
+            every_path: true,
+            ..Default::default()
+        };
+    }
     let photons = store.path_count() as u32;
     // (path, reshoot, new light)
     let verdicts: Vec<(u32, bool, u32)> = paths

@@ -72,14 +72,15 @@ pub struct Candidates {
     pub scanned: bool,
 }
 
-/// Candidate rays for `swept`: a ray-map box query when the box lies inside the map's root
-/// box (with a margin), else every stored ray — rays outside the root box are not
+/// Candidate rays for `swept`: a ray-map box query (refining the map when `refine`) when the
+/// box lies inside the map's root box (with a margin), else every stored ray — rays outside the root box are not
 /// indexed, so a box query there could miss affected rays.
 pub fn candidates(
     map: &mut RayMap,
     store: &PathStore,
     swept: Aabb,
     scratch: &mut QueryScratch,
+    refine: bool,
 ) -> Candidates {
     let root = map.bounds();
     let margin = Vec3::splat(2.0 * map.padding());
@@ -87,7 +88,11 @@ pub fn candidates(
         swept.min.cmpge(root.min + margin).all() && swept.max.cmple(root.max - margin).all();
     let mut keys = Vec::new();
     if inside {
-        map.rays_in_box(store, swept, scratch, &mut keys);
+        if refine {
+            map.rays_in_box(store, swept, scratch, &mut keys);
+        } else {
+            map.rays_in_box_frozen(store, swept, scratch, &mut keys);
+        }
         Candidates {
             keys,
             scanned: false,

@@ -11,10 +11,14 @@ use crate::dynamic::search::{
 };
 use crate::dynamic::stats::{CrossCheck, UpdateStats};
 use crate::paths::PathStore;
-use crate::photon::PhotonSettings;
+use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap};
 use crate::render::PreparedScene;
 use crate::scene::LightSet;
+
+/// The ray map is started afresh instead of patched when more than 1/this of the rays were
+/// replaced (removed plus added, against the rays stored after the update).
+const REBUILD_FRACTION: usize = 2;
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {
@@ -33,6 +37,10 @@ pub struct UpdateTarget<'a> {
     pub map: &'a mut RayMap,
     /// Query memory for the box queries.
     pub scratch: &'a mut QueryScratch,
+    /// Let the box queries refine the map. Refining pays off over many edits; a map that
+    /// the previous update started afresh is likely to be started afresh again, and is
+    /// scanned instead.
+    pub refine_search: bool,
 }
 
 /// Brings `target` up to date with `changes` (see the module docs for the algorithm and
@@ -50,6 +58,7 @@ pub fn update(
         store,
         map,
         scratch,
+        refine_search,
     } = target;
     let mut stats = UpdateStats {
         objects_changed: changes.objects.len() as u32,
@@ -86,22 +95,43 @@ pub fn update(
     let old_lights = std::mem::replace(&mut prepared.lights, LightSet::new(&prepared.scene));
     stats.accel_ms = ms(t);
 
+    // Emission first: when every path's emitted ray changed (the one light turned), every
+    // path is reshot whole and searching for the rays an object touches is pointless.
+    let t = Instant::now();
+    let changed_materials: HashSet<u32> = changes.materials.iter().copied().collect();
+    let changed_lights: HashSet<u32> = changes.lights.iter().copied().collect();
+    let changed_instances: HashSet<u32> = changes.objects.iter().filter_map(|c| c.new).collect();
+    let emission = emission_check(
+        prepared,
+        store,
+        settings,
+        &EmissionInputs {
+            old_lights: &old_lights,
+            lights: &changed_lights,
+            instances: &changed_instances,
+            materials: &changed_materials,
+        },
+    );
+    let every_path = emission.every_path || emission.reshoot.len() == store.path_count();
+    let mut exact_ms = ms(t);
+
     // Candidate rays of every changed object: swept-box query, or a scan off the map.
     let t = Instant::now();
     let root = map.bounds();
     let found: Vec<_> = changes
         .objects
         .iter()
+        .filter(|_| !every_path)
         .map(|c| {
             let swept = swept_box(c, &prepared.accel, &root);
-            candidates(map, store, swept, scratch)
+            candidates(map, store, swept, scratch, refine_search)
         })
         .collect();
     stats.candidates = found.iter().map(|c| c.keys.len() as u64).sum();
     stats.scan_fallbacks = found.iter().filter(|c| c.scanned).count() as u32;
     stats.search_ms = ms(t);
 
-    // Exact tests: geometry, then materials, then emission.
+    // Exact tests: geometry, then materials; then the emission verdicts.
     let t = Instant::now();
     let mut cuts = Cuts::new();
     for (c, f) in changes.objects.iter().zip(&found) {
@@ -113,16 +143,18 @@ pub fn update(
     }
     if cross_check {
         let mut check = CrossCheck::default();
-        for (c, f) in changes.objects.iter().zip(&found) {
-            let searched: HashSet<_> = f.keys.iter().copied().collect();
+        for (i, c) in changes.objects.iter().enumerate() {
             let all = brute_force(store, c, &prepared.accel);
             check.affected_rays += all.len() as u64;
-            check.missed_rays += all.iter().filter(|k| !searched.contains(k)).count() as u64;
+            // With every path reshot whole nothing can be missed.
+            if let Some(f) = found.get(i) {
+                let searched: HashSet<_> = f.keys.iter().copied().collect();
+                check.missed_rays += all.iter().filter(|k| !searched.contains(k)).count() as u64;
+            }
         }
         stats.cross_check = Some(check);
     }
-    let changed_materials: HashSet<u32> = changes.materials.iter().copied().collect();
-    if !changed_materials.is_empty() {
+    if !changed_materials.is_empty() && !every_path {
         let skip: HashSet<u32> = changes
             .objects
             .iter()
@@ -142,29 +174,41 @@ pub fn update(
             cut_at(&mut cuts, path, bounce);
         }
     }
-    let changed_lights: HashSet<u32> = changes.lights.iter().copied().collect();
-    let changed_instances: HashSet<u32> = changes.objects.iter().filter_map(|c| c.new).collect();
-    let emission = emission_check(
-        prepared,
-        store,
-        settings,
-        &EmissionInputs {
-            old_lights: &old_lights,
-            lights: &changed_lights,
-            instances: &changed_instances,
-            materials: &changed_materials,
-        },
-    );
     stats.emission_checked_paths = emission.checked;
-    stats.emission_changed_paths = emission.reshoot.len() as u64;
-    stats.affected_rays += emission.reshoot.len() as u64;
+    stats.emission_changed_paths = if emission.every_path {
+        store.path_count() as u64
+    } else {
+        emission.reshoot.len() as u64
+    };
+    stats.affected_rays += stats.emission_changed_paths;
     for &path in &emission.reshoot {
         cut_at(&mut cuts, path, 0);
     }
-    stats.exact_ms = ms(t);
+    exact_ms += ms(t);
+    stats.exact_ms = exact_ms;
 
-    // Cut and reshoot.
+    // Cut and reshoot; when every path is reshot whole, trace them afresh instead (the
+    // same rays, without cutting and appending path by path).
     let t = Instant::now();
+    if every_path {
+        let old_rays = store.ray_count() as u64;
+        *store = trace_photons(prepared, settings);
+        stats.affected_paths = store.path_count() as u64;
+        stats.rays_removed = old_rays;
+        stats.rays_added = store.ray_count() as u64;
+        stats.retrace_ms = ms(t);
+        let t = Instant::now();
+        let bounds = prepared.scene.bounds();
+        let mut root = map.bounds();
+        if !(bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max))) {
+            root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
+        }
+        *map = RayMap::new(store, root, *map.settings());
+        stats.map_rebuilt = true;
+        stats.map_ms = ms(t);
+        stats.total_ms = ms(start);
+        return stats;
+    }
     let reshot = reshoot(prepared, settings, store, &cuts, &changes.renumber);
     for &(path, light) in &emission.relabel {
         store.set_light(path, light);
@@ -174,16 +218,22 @@ pub fn update(
     stats.rays_added = reshot.added.len() as u64;
     stats.retrace_ms = ms(t);
 
-    // Patch the ray map, or rebuild it over a larger root box when the scene grew out of
-    // it (rays outside the root box are not indexed).
+    // Patch the ray map; or start it afresh (one lazy root leaf, refined again by later
+    // queries) when the edit replaced more than 1/REBUILD_FRACTION of the rays — patching
+    // costs about 50× a fresh map per ray replaced — or when the scene grew out of its
+    // root box (rays outside it are not indexed).
     let t = Instant::now();
     let bounds = prepared.scene.bounds();
-    let root = map.bounds();
-    if bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max)) {
+    let mut root = map.bounds();
+    let inside = bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max));
+    let churn = reshot.removed.len() + reshot.added.len();
+    if inside && churn * REBUILD_FRACTION <= store.ray_count() {
         map.patch(store, &reshot.removed, &reshot.added);
     } else {
-        let grown = RayMap::root_box_for(bounds.union(root), map.settings().extension);
-        *map = RayMap::new(store, grown, *map.settings());
+        if !inside {
+            root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
+        }
+        *map = RayMap::new(store, root, *map.settings());
         stats.map_rebuilt = true;
     }
     stats.map_ms = ms(t);

@@ -33,6 +33,12 @@ fn format_of(path: &Path) -> Result<Format, ImageError> {
     }
 }
 
+/// Checks that [`write_image`] knows the format of `path`: its extension is `.exr` or
+/// `.png` (case-insensitive; else [`ImageError::UnsupportedExtension`]).
+pub fn check_output_format(path: &Path) -> Result<(), ImageError> {
+    format_of(path).map(|_| ())
+}
+
 /// Checks, before any rendering work, that [`write_image`] can write `path`: its extension
 /// is `.exr` or `.png` (case-insensitive; else [`ImageError::UnsupportedExtension`]) and
 /// its parent directory exists (else [`ImageError::Io`] with `NotFound`). It does not

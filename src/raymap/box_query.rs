@@ -14,6 +14,12 @@ use super::scratch::QueryScratch;
 use crate::math::Aabb;
 use crate::paths::{PathStore, RayKey};
 
+/// A lazy box query splits only leaves holding more than this many times
+/// [`super::RayMapSettings::max_leaf_rays`] references. Box queries come once per edit,
+/// so a split must pay for itself over many of them; leaves that merely grew past the
+/// limit by insertions are scanned as they are.
+const BOX_SPLIT_FACTOR: usize = 4;
+
 /// Stack-entry flag: the node's padded box lies inside the query box.
 const INSIDE: u32 = 1 << 31;
 
@@ -47,7 +53,8 @@ fn box_search<A: Access>(
         if inside {
             scratch.stats.nodes_visited += 1;
         } else {
-            acc.enter(store, i, &mut scratch.stats);
+            let min_refs = BOX_SPLIT_FACTOR * acc.map().settings.max_leaf_rays;
+            acc.enter_coarse(store, i, &mut scratch.stats, min_refs);
         }
         let map = acc.map();
         let node = &map.arena.nodes[i as usize];

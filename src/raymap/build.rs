@@ -42,6 +42,8 @@ pub(crate) trait Access {
     fn map(&self) -> &RayMap;
     /// Called before the traversal reads node `i`; may split it.
     fn enter(&mut self, store: &PathStore, i: u32, stats: &mut QueryStats);
+    /// Like [`Access::enter`], splitting only a leaf of more than `min_refs` references.
+    fn enter_coarse(&mut self, store: &PathStore, i: u32, stats: &mut QueryStats, min_refs: usize);
 }
 
 /// Read-only traversal: unsplit leaves are answered as they are.
@@ -55,6 +57,11 @@ impl Access for Frozen<'_> {
 
     #[inline]
     fn enter(&mut self, _store: &PathStore, _i: u32, stats: &mut QueryStats) {
+        stats.nodes_visited += 1;
+    }
+
+    #[inline]
+    fn enter_coarse(&mut self, _store: &PathStore, _i: u32, stats: &mut QueryStats, _: usize) {
         stats.nodes_visited += 1;
     }
 }
@@ -77,11 +84,19 @@ impl Access for Lazy<'_> {
     }
 
     fn enter(&mut self, store: &PathStore, i: u32, stats: &mut QueryStats) {
+        self.enter_coarse(store, i, stats, 0);
+    }
+
+    fn enter_coarse(&mut self, store: &PathStore, i: u32, stats: &mut QueryStats, min_refs: usize) {
         stats.nodes_visited += 1;
         let map = &mut *self.0;
         let epoch = map.epoch;
         map.arena.nodes[i as usize].last_visit = epoch;
-        if map.wants_split(i) && map.try_split(store, i) {
+        let large = || match &map.arena.nodes[i as usize].kind {
+            NodeKind::Leaf { refs, .. } => refs.len() > min_refs,
+            _ => false,
+        };
+        if map.wants_split(i) && large() && map.try_split(store, i) {
             stats.splits += 1;
         }
         // Stamp the children too: they may wait in the caller's queue.

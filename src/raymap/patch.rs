@@ -488,7 +488,11 @@ mod tests {
             }
         }
         assert!(deferred > 0, "no removal was deferred");
-        assert!(flushed, "the deferred references were never flushed ({deferred} deferred, {} refs)", map.reference_count());
+        assert!(
+            flushed,
+            "the deferred references were never flushed ({deferred} deferred, {} refs)",
+            map.reference_count()
+        );
         // Stale references stay bounded by the flush rule.
         let live: usize = store.ray_count();
         assert!(
