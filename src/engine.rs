@@ -33,9 +33,10 @@
 //! names and ids stay valid.
 
 use std::collections::HashMap;
+use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::dynamic::validate::{check_light, check_material, check_mesh, check_transform};
-use crate::dynamic::{ObjectChange, SceneChanges, UpdateStats, UpdateTarget, changes};
+use crate::dynamic::{ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes};
 use crate::error::{Error, Result};
 use crate::image::Image;
 use crate::math::{Aabb, Affine3A, Vec3};
@@ -43,8 +44,8 @@ use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap, RayMapSettings};
 use crate::render::{
-    DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene, RenderSettings,
-    render_density,
+    DensityCache, DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene,
+    RenderSettings, render_density,
 };
 use crate::scene::{Camera, Instance, Light, Material, Mesh, Scene};
 
@@ -162,6 +163,9 @@ pub struct Engine {
     scratch: QueryScratch,
     /// The last update started the ray map afresh instead of patching it.
     map_restarted: bool,
+    /// The density ray maps of the last render, patched by every update since (see
+    /// [`DensityCache`]); `None` before the first render or after a restart.
+    density: Mutex<Option<DensityCache>>,
     /// Id of each instance of the (edited) scene.
     ids: Vec<ObjectId>,
     /// Id of each instance of the scene the store was traced in (the accelerator's).
@@ -211,11 +215,13 @@ impl Engine {
         }
         let prepared = PreparedScene::new(scene);
         let store = trace_photons(&prepared, &settings.photons);
-        let map = RayMap::new(
-            &store,
-            root_box(prepared.scene.bounds(), ext),
-            settings.ray_map,
-        );
+        // The engine's own map answers box queries only, which skip stale references at
+        // no cost: let its patches defer filtering large leaves.
+        let map_settings = RayMapSettings {
+            defer_large_leaf_removals: true,
+            ..settings.ray_map
+        };
+        let map = RayMap::new(&store, root_box(prepared.scene.bounds(), ext), map_settings);
         let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
             .map(ObjectId)
             .collect();
@@ -231,6 +237,7 @@ impl Engine {
             map,
             scratch: QueryScratch::default(),
             map_restarted: false,
+            density: Mutex::new(None),
             edited: false,
         })
     }
@@ -513,7 +520,7 @@ impl Engine {
     /// [`crate::dynamic`]). Afterwards the store equals a full retrace of the current scene.
     pub fn update(&mut self) -> Result<UpdateStats> {
         let changes = self.changes();
-        let stats = crate::dynamic::update(
+        let (stats, delta) = crate::dynamic::update(
             UpdateTarget {
                 prepared: &mut self.prepared,
                 store: &mut self.store,
@@ -528,6 +535,15 @@ impl Engine {
         if !changes.is_empty() {
             self.map_restarted = stats.map_rebuilt;
         }
+        let cache = self
+            .density
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner);
+        match (&delta, cache.as_mut()) {
+            (StoreDelta::Replaced(r), Some(c)) => c.patch(&self.store, &r.removed, &r.added),
+            (StoreDelta::Restarted, _) => *cache = None,
+            (_, None) => {}
+        }
         self.traced_ids.clone_from(&self.ids);
         self.traced_materials
             .clone_from(&self.prepared.scene.materials);
@@ -538,9 +554,11 @@ impl Engine {
     }
 
     /// Renders the current scene by direct visualization of density estimates
-    /// ([`render_density`]) from the engine's photon paths. The renderer copies the rays
-    /// it gathers into maps of its own (one for indirect light, one for caustics) on every
-    /// call; it does not use [`Engine::ray_map`] yet. Fails when edits are pending (call
+    /// ([`render_density`]) from the engine's photon paths. With the ray map, k nearest
+    /// neighbours and no final gathering, the indirect and caustic trees are kept between
+    /// renders and patched by every update ([`DensityCache`]), so a render reuses the
+    /// refinement of the previous one; the image equals that of maps built afresh. Other
+    /// settings build their maps per call. Fails when edits are pending (call
     /// [`Engine::update`] first) or the image settings are invalid.
     pub fn render(&self, camera: &Camera, options: &RenderOptions) -> Result<Image> {
         if self.edited {
@@ -556,6 +574,25 @@ impl Engine {
             extension: self.settings.ray_map.extension,
             final_gather: options.final_gather,
         };
+        if DensityCache::serves(&density) {
+            let bounds = self.prepared.scene.bounds();
+            let mut slot = self.density.lock().unwrap_or_else(PoisonError::into_inner);
+            let cache = match slot.take() {
+                Some(c) if c.fits(bounds, density.extension) => c,
+                _ => DensityCache::new(&self.store, bounds, density.extension),
+            };
+            let mut maps = DensityMaps::from_cache(
+                &self.prepared,
+                Arc::new(self.store.clone()),
+                cache,
+                &density,
+                camera,
+                &options.image,
+            );
+            let image = render_density(&self.prepared, &mut maps, camera, &options.image, &|_| {});
+            *slot = maps.into_cache();
+            return Ok(image);
+        }
         let mut maps = DensityMaps::from_store(
             &self.prepared,
             &self.store,

@@ -384,6 +384,57 @@ fn render_uses_the_engine_photons() {
     assert!(lit.count() > 32, "most of the box is lit");
 }
 
+/// The density maps an engine keeps between renders, patched by its updates, give the
+/// image that maps built afresh over a full retrace give (the renderer's own path through
+/// subset stores), bit for bit — here with a glass sphere, so the caustic map is not empty
+/// and the two maps share the engine's store.
+#[test]
+fn renders_from_patched_density_maps_equal_fresh_ones() {
+    use raymap::render::{DensityMaps, DensitySettings, render_density};
+    let mut options = render_options();
+    options.image.width = 32;
+    options.image.height = 32;
+    options.neighbourhood = raymap::render::Neighbourhood::nearest(12);
+    let settings = settings(6000, 6);
+    let mut engine = Engine::new(bundled("cornell-glass.gltf"), settings).unwrap();
+    let camera = engine.scene().cameras[0].clone();
+    let bits = |img: &raymap::image::Image| -> Vec<u32> {
+        (0..img.height)
+            .flat_map(|y| (0..img.width).map(move |x| (x, y)))
+            .flat_map(|(x, y)| img.get(x, y).map(f32::to_bits))
+            .collect()
+    };
+    engine.render(&camera, &options).unwrap();
+    for step in 0..3 {
+        let xf = translated(&engine, "glass_sphere", Vec3::new(0.0, 0.02, 0.0));
+        engine.set_transform("glass_sphere", xf).unwrap();
+        let stats = engine.update().unwrap();
+        assert!(stats.affected_paths > 0 && !stats.map_rebuilt, "{stats:?}");
+        let patched = engine.render(&camera, &options).unwrap();
+        // Fresh: retrace the posed scene, build the maps from that store.
+        let prepared = PreparedScene::new(engine.scene().clone());
+        let store = trace_photons(&prepared, &settings.photons);
+        let density = DensitySettings {
+            photons: settings.photons,
+            source: options.source,
+            neighbourhood: options.neighbourhood,
+            extension: settings.ray_map.extension,
+            final_gather: 0,
+        };
+        let mut maps =
+            DensityMaps::from_store(&prepared, &store, &density, &camera, &options.image);
+        assert!(maps.stats().caustic_rays > 0, "the test wants caustic rays");
+        let want = render_density(&prepared, &mut maps, &camera, &options.image, &|_| {});
+        let (a, b) = (bits(&patched), bits(&want));
+        let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+        assert!(
+            differ == 0,
+            "step {step}: {differ} of {} values differ",
+            a.len()
+        );
+    }
+}
+
 /// One random edit, drawn from numbers in [0, 1).
 #[derive(Clone, Debug)]
 enum Edit {

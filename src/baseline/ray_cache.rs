@@ -34,7 +34,7 @@
 use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, RayKey};
 use crate::raymap::geometry::{Seg, back_facing};
-use crate::raymap::knn::Cand;
+use crate::raymap::knn::{Cand, tie_key};
 use crate::raymap::{KnnQuery, Neighbor};
 
 /// Settings of a [`RayCache`].
@@ -386,7 +386,8 @@ impl RayCache {
                     .and_then(|s| s.metric_distance(q.metric, x, q.normal))
                     && d <= q.max_distance
                 {
-                    self.cands.push(Cand::new(d, key));
+                    self.cands
+                        .push(Cand::new(d, tie_key(ray.origin, ray.dir), key));
                 }
             }
             if self.cands.len() > q.k {

@@ -47,7 +47,7 @@
 
 pub mod changes;
 mod emission;
-mod reshoot;
+pub(crate) mod reshoot;
 mod search;
 pub mod stats;
 mod update;
@@ -55,7 +55,7 @@ pub mod validate;
 
 pub use changes::{ObjectChange, SceneChanges};
 pub use stats::{CrossCheck, UpdateStats};
-pub(crate) use update::{UpdateTarget, update};
+pub(crate) use update::{StoreDelta, UpdateTarget, update};
 
 #[cfg(doc)]
 use crate::paths::PathStore;

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use crate::dynamic::changes::SceneChanges;
 use crate::dynamic::emission::{EmissionInputs, emission_check};
-use crate::dynamic::reshoot::reshoot;
+use crate::dynamic::reshoot::{Reshot, reshoot};
 use crate::dynamic::search::{
     Cuts, brute_force, candidates, cut_at, exact_test, material_test, swept_box,
 };
@@ -43,6 +43,15 @@ pub struct UpdateTarget<'a> {
     pub refine_search: bool,
 }
 
+/// The rays an update replaced, for patching other indexes over the store.
+#[derive(Debug)]
+pub enum StoreDelta {
+    /// These rays were removed (keys with their values) and these added.
+    Replaced(Reshot),
+    /// The store was traced afresh or the ray map restarted: rebuild what indexes it.
+    Restarted,
+}
+
 /// Brings `target` up to date with `changes` (see the module docs for the algorithm and
 /// its guarantee). `cross_check` also applies the exact test to every stored ray and
 /// reports what the search missed.
@@ -51,7 +60,7 @@ pub fn update(
     changes: &SceneChanges,
     settings: &PhotonSettings,
     cross_check: bool,
-) -> UpdateStats {
+) -> (UpdateStats, StoreDelta) {
     let start = Instant::now();
     let UpdateTarget {
         prepared,
@@ -69,7 +78,7 @@ pub fn update(
     if changes.is_empty() {
         stats.cross_check = cross_check.then(CrossCheck::default);
         stats.total_ms = ms(start);
-        return stats;
+        return (stats, StoreDelta::Replaced(Reshot::default()));
     }
 
     // Accelerator and light set of the edited scene.
@@ -207,7 +216,7 @@ pub fn update(
         stats.map_rebuilt = true;
         stats.map_ms = ms(t);
         stats.total_ms = ms(start);
-        return stats;
+        return (stats, StoreDelta::Restarted);
     }
     let reshot = reshoot(prepared, settings, store, &cuts, &changes.renumber);
     for &(path, light) in &emission.relabel {
@@ -238,5 +247,10 @@ pub fn update(
     }
     stats.map_ms = ms(t);
     stats.total_ms = ms(start);
-    stats
+    let delta = if stats.map_rebuilt {
+        StoreDelta::Restarted
+    } else {
+        StoreDelta::Replaced(reshot)
+    };
+    (stats, delta)
 }

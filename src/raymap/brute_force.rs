@@ -6,26 +6,26 @@
 
 use slotmap::Key;
 
+use super::knn::tie_key;
 use super::{KnnQuery, Neighbor, RayMap};
 use crate::paths::PathStore;
 
 impl RayMap {
-    /// The k nearest rays by scanning every live ray of `store`, ordered by
-    /// (distance, key) exactly as [`RayMap::knn`] orders its answer.
+    /// The k nearest rays by scanning every live ray of `store`, ordered by (distance,
+    /// hash of the ray's origin and direction, key) exactly as [`RayMap::knn`] orders its
+    /// answer.
     pub fn knn_brute_force(&self, store: &PathStore, q: &KnnQuery, out: &mut Vec<Neighbor>) {
         out.clear();
+        let mut found: Vec<(f32, u32, u64, Neighbor)> = Vec::new();
         for (key, ray) in store.rays() {
             if let Some(d) = self.knn_score(ray, q)
                 && d <= q.max_distance
             {
-                out.push(Neighbor { key, distance: d });
+                let tie = tie_key(ray.origin, ray.dir);
+                found.push((d, tie, key.data().as_ffi(), Neighbor { key, distance: d }));
             }
         }
-        out.sort_by(|a, b| {
-            a.distance
-                .total_cmp(&b.distance)
-                .then(a.key.data().as_ffi().cmp(&b.key.data().as_ffi()))
-        });
-        out.truncate(q.k);
+        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        out.extend(found.iter().take(q.k).map(|f| f.3));
     }
 }

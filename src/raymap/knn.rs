@@ -120,20 +120,39 @@ impl KnnQuery {
     }
 }
 
-/// A candidate: ordered by distance, then by key bits (a total order, so answers are
-/// unique). 16 bytes, as the candidate heap moves them often.
+/// A hash of a ray's origin and direction bits: the tie-break of equal distances. Keys
+/// would break ties too, but they depend on how the store was filled (an incrementally
+/// updated store reuses slots), and an answer must not: a density estimate over the same
+/// rays has to come out bit for bit the same from an updated map and from a fresh one.
+#[inline]
+#[must_use]
+pub(crate) fn tie_key(o: Vec3, d: Vec3) -> u32 {
+    let mut h: u64 = 0;
+    for v in [o.x, o.y, o.z, d.x, d.y, d.z] {
+        h = (h ^ u64::from(v.to_bits())).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        h ^= h >> 29;
+    }
+    (h >> 32) as u32
+}
+
+/// A candidate: ordered by distance, then by [`tie_key`], then by key bits (a total
+/// order, so answers are unique, and independent of keys but for exact collisions). 16
+/// bytes, as the candidate heap moves them often.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Cand {
     /// Metric distance, metres.
     pub(crate) d: f32,
+    /// [`tie_key`] of the ray.
+    tie: u32,
     /// The ray's key bits.
     id: u64,
 }
 
 impl Cand {
-    pub(crate) fn new(d: f32, key: RayKey) -> Self {
+    pub(crate) fn new(d: f32, tie: u32, key: RayKey) -> Self {
         Cand {
             d,
+            tie,
             id: key.data().as_ffi(),
         }
     }
@@ -158,7 +177,10 @@ impl PartialOrd for Cand {
 }
 impl Ord for Cand {
     fn cmp(&self, o: &Self) -> Ordering {
-        self.d.total_cmp(&o.d).then(self.id.cmp(&o.id))
+        self.d
+            .total_cmp(&o.d)
+            .then(self.tie.cmp(&o.tie))
+            .then(self.id.cmp(&o.id))
     }
 }
 
@@ -479,7 +501,7 @@ fn knn_pass<A: Access>(
                 && let Some(d) = acc.map().knn_score(ray, q)
                 && offered.insert(key)
             {
-                best.offer(Cand::new(d, key));
+                best.offer(Cand::new(d, tie_key(ray.origin, ray.dir), key));
             }
         }
         if best.mode == super::CandidateSet::NthElement {
@@ -517,7 +539,7 @@ fn knn_pass<A: Access>(
                         continue;
                     }
                     base.stats.rays_scored += 1;
-                    best.offer(Cand::new(d, r.key));
+                    best.offer(Cand::new(d, tie_key(r.seg.o, r.seg.d), r.key));
                     bound = best.bound();
                 }
             }
@@ -563,7 +585,7 @@ mod tests {
                 kth: None,
             };
             for (i, &d) in ds.iter().enumerate() {
-                best.offer(Cand::new(d, key(i as u64 + 1)));
+                best.offer(Cand::new(d, 0, key(i as u64 + 1)));
             }
             let mut out = Vec::new();
             best.finish(&mut out);
@@ -573,7 +595,7 @@ mod tests {
         let mut all: Vec<Cand> = ds
             .iter()
             .enumerate()
-            .map(|(i, &d)| Cand::new(d, key(i as u64 + 1)))
+            .map(|(i, &d)| Cand::new(d, 0, key(i as u64 + 1)))
             .collect();
         all.sort();
         let expect: Vec<RayKey> = all[..7].iter().map(|c| c.key()).collect();

@@ -90,11 +90,17 @@ pub struct RayMapSettings {
     pub directional_below_refs: usize,
     /// The kNN candidate set (default [`CandidateSet::Heap`]).
     pub candidate_set: CandidateSet,
+    /// Let [`RayMap::patch`] leave removed rays in large leaves as stale references for a
+    /// while instead of filtering those leaves at once (default false). Range and box
+    /// queries skip stale keys at no cost, but a kNN answer holding one is computed again,
+    /// so this suits maps that answer box queries (the engine's invalidation map), not
+    /// maps for density estimates.
+    pub defer_large_leaf_removals: bool,
 }
 
 impl RayMapSettings {
     /// The defaults: 64 rays per leaf, depth 30, extent 1e-3, no budget, no extension,
-    /// directional splits on, max-heap candidates.
+    /// directional splits on, max-heap candidates, removals filtered at once.
     pub const DEFAULT: RayMapSettings = RayMapSettings {
         max_leaf_rays: 64,
         max_depth: 30,
@@ -105,6 +111,7 @@ impl RayMapSettings {
         directional_split_cost: 0.85,
         directional_below_refs: 128,
         candidate_set: CandidateSet::Heap,
+        defer_large_leaf_removals: false,
     };
 }
 
@@ -164,6 +171,19 @@ impl RayMap {
     /// bounds, metres, finite) referencing every ray whose indexed interval is non-empty.
     #[must_use]
     pub fn new(store: &PathStore, bounds: Aabb, settings: RayMapSettings) -> Self {
+        Self::new_filtered(store, bounds, settings, |_| true)
+    }
+
+    /// Like [`RayMap::new`] over only the rays of `store` for which `keep` is true (the
+    /// rays one density estimate gathers, say). The map then holds and answers only those;
+    /// patches must add only such rays. [`RayMap::validate`] checks maps over every ray.
+    #[must_use]
+    pub fn new_filtered(
+        store: &PathStore,
+        bounds: Aabb,
+        settings: RayMapSettings,
+        keep: impl Fn(&StoredRay) -> bool,
+    ) -> Self {
         debug_assert!(bounds.min.is_finite() && bounds.max.is_finite() && !bounds.is_empty());
         debug_assert!(settings.extension.is_finite() && settings.extension >= 0.0);
         let diag = bounds.diagonal();
@@ -187,7 +207,7 @@ impl RayMap {
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());
         let mut dirs = Vec::with_capacity(store.ray_count());
-        for (key, ray) in store.rays() {
+        for (key, ray) in store.rays().filter(|(_, r)| keep(r)) {
             if let Some(seg) = map.seg(ray) {
                 refs.push(leaf_ray::LeafRay { seg, key });
                 dirs.push(ray.dir);

@@ -12,14 +12,17 @@
 //! # Deferred filtering of large leaves
 //! Filtering reads every reference of a leaf, and in a lightly refined map a few removed
 //! rays reach every one of its large leaves: removal would cost a scan of the whole map
-//! per frame. So a leaf holding at least [`DEFER_MIN_REFS`] references is not filtered:
+//! per frame. So, when [`super::RayMapSettings::defer_large_leaf_removals`] is set, a leaf
+//! holding at least [`DEFER_MIN_REFS`] references is not filtered:
 //! it keeps the removed rays as *stale* references (counted in its `stale` field and in
 //! [`RayMap::reference_count`]) and their keys join the map's deferred set. Queries
 //! already ignore stale keys (range and box queries check the store, kNN re-runs an
 //! answer holding one), the next split or collapse of the leaf drops them, and once the
 //! deferred references exceed 1/[`DEFERRED_FRACTION`] of all references every leaf with
 //! stale ones is filtered against the deferred set, which bounds the memory they hold.
-//! Such leaves are ones no query refined, or that cannot split.
+//! Such leaves are ones no query refined, or that cannot split. A kNN answer holding a
+//! stale key is computed again, which made renders from patched density maps twice as
+//! slow; hence the setting, which the engine turns on for its box-query map only.
 
 use std::collections::HashSet;
 
@@ -181,7 +184,9 @@ impl RayMap {
                 removals[leaf as usize] += 1;
             }
             let defers = |leaf: u32| match &self.arena.nodes[leaf as usize].kind {
-                NodeKind::Leaf { refs, .. } => refs.len() >= DEFER_MIN_REFS,
+                NodeKind::Leaf { refs, .. } => {
+                    self.settings.defer_large_leaf_removals && refs.len() >= DEFER_MIN_REFS
+                }
                 _ => false,
             };
             for &(leaf, j) in reached.iter().flatten() {
@@ -224,6 +229,7 @@ impl RayMap {
         }
 
         let gone = RemovedSet::from_keys(removed.iter().map(|(k, _)| *k));
+        let allow_defer = self.settings.defer_large_leaf_removals;
         let deferred = &self.deferred;
         let (refs_removed, refs_added, leaves_touched) = self
             .arena
@@ -245,7 +251,7 @@ impl RayMap {
                     return (0, 0, 0);
                 }
                 let before = refs.len();
-                let defer = !flush && c != u32::MAX && before >= DEFER_MIN_REFS;
+                let defer = !flush && c != u32::MAX && before >= DEFER_MIN_REFS && allow_defer;
                 if c > 0 && defer {
                     *stale += c;
                 } else if c > 0 || old_stale {
@@ -438,6 +444,7 @@ mod tests {
         }
         let settings = RayMapSettings {
             max_leaf_rays: 600,
+            defer_large_leaf_removals: true,
             ..RayMapSettings::default()
         };
         let b = Aabb::new(Vec3::ZERO, Vec3::ONE);

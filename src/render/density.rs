@@ -3,6 +3,7 @@
 //! specular bounces before), each gathered by the ray map or by a photon map over the
 //! rays' hit points (the baseline). The renderer lives in `density_render.rs`.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::baseline::{PhotonMap, PhotonMapKind, PhotonScratch};
@@ -138,26 +139,31 @@ pub struct DensityStats {
 }
 
 /// One gathering structure over one set of rays.
-enum Gather {
+pub(super) enum Gather {
     Rays(RayMap),
     Photons(PhotonMap),
 }
 
 /// A set of rays with the structure that gathers them.
 pub(super) struct DensityMap {
-    store: PathStore,
-    gather: Gather,
+    /// The rays (a subset store, or a copy of all the rays of which `gather` indexes some).
+    pub(super) store: Arc<PathStore>,
+    pub(super) gather: Gather,
     /// k for kNN estimates, else 0.
-    k: usize,
+    pub(super) k: usize,
     /// Radius for fixed-radius estimates, metres, else 0.
-    radius: f32,
+    pub(super) radius: f32,
+    /// The caustic map (else the indirect one).
+    pub(super) caustic: bool,
 }
 
 /// Per-thread query memory.
 #[derive(Default)]
 pub(super) struct Scratch {
-    /// Coherent kNN state for the visible points of one tile.
-    coherent: KnnState,
+    /// Coherent kNN state for the visible points of one tile, one per map: a warm start
+    /// re-scores the previous answer, which must come from the same map (the maps may
+    /// share one store, see `density_cache.rs`).
+    coherent: [KnnState; 2],
     /// kNN state for scattered queries (gather points).
     scattered: KnnState,
     range: QueryScratch,
@@ -174,17 +180,27 @@ pub(super) enum QueryOrder {
 }
 
 impl DensityMap {
-    fn new(store: PathStore, settings: &DensitySettings, bounds: Aabb, caustic: bool) -> Self {
-        let (k, radius) = match (settings.neighbourhood, caustic) {
+    /// (k, radius) of the global (`caustic` false) or caustic estimate.
+    pub(super) fn size(settings: &DensitySettings, caustic: bool) -> (usize, f32) {
+        match (settings.neighbourhood, caustic) {
             (Neighbourhood::Nearest { k, .. }, false) => (k, 0.0),
             (Neighbourhood::Nearest { caustic_k, .. }, true) => (caustic_k, 0.0),
             (Neighbourhood::Radius { r, .. }, false) => (0, r),
             (Neighbourhood::Radius { caustic_r, .. }, true) => (0, caustic_r),
-        };
-        let map_settings = RayMapSettings {
-            extension: settings.extension,
+        }
+    }
+
+    /// The settings of the density ray maps: the defaults with the rays' extension.
+    pub(super) fn map_settings(extension: f32) -> RayMapSettings {
+        RayMapSettings {
+            extension,
             ..RayMapSettings::DEFAULT
-        };
+        }
+    }
+
+    fn new(store: Arc<PathStore>, settings: &DensitySettings, bounds: Aabb, caustic: bool) -> Self {
+        let (k, radius) = Self::size(settings, caustic);
+        let map_settings = Self::map_settings(settings.extension);
         let gather = match settings.source {
             // Gather rays land anywhere, where a lazy tree would still be one big leaf:
             // with final gathering the whole tree is built up front.
@@ -201,6 +217,7 @@ impl DensityMap {
             gather,
             k,
             radius,
+            caustic,
         }
     }
 
@@ -229,7 +246,8 @@ impl DensityMap {
         };
         if self.k > 0 {
             let q = KnnQuery::surface(x, n, metric, self.k);
-            map.knn_coherent(&self.store, &q, &mut scratch.coherent, &mut scratch.found);
+            let state = &mut scratch.coherent[usize::from(self.caustic)];
+            map.knn_coherent(&self.store, &q, state, &mut scratch.found);
         } else {
             map.range(&self.store, &range, &mut scratch.range, &mut scratch.found);
         }
@@ -254,7 +272,7 @@ impl DensityMap {
                 (Gather::Rays(map), QueryOrder::Coherent) => map.knn_coherent_frozen(
                     &self.store,
                     &q,
-                    &mut scratch.coherent,
+                    &mut scratch.coherent[usize::from(self.caustic)],
                     &mut scratch.found,
                 ),
                 (Gather::Rays(map), QueryOrder::Scattered) => {
@@ -295,8 +313,14 @@ pub struct DensityMaps {
     pub(super) stats: DensityStats,
 }
 
-fn is_caustic(r: &StoredRay) -> bool {
+/// Rays of the caustic map: they left a specular surface.
+pub(super) fn is_caustic(r: &StoredRay) -> bool {
     r.flags.contains(RayFlags::CAUSTIC)
+}
+
+/// Rays of the indirect map: scattered at least once, not caustic.
+pub(super) fn is_global(r: &StoredRay) -> bool {
+    r.bounce >= 1 && !is_caustic(r)
 }
 
 impl DensityMaps {
@@ -330,7 +354,7 @@ impl DensityMaps {
     ) -> Self {
         let t = Instant::now();
         let bounds = RayMap::root_box_for(scene.scene.bounds(), settings.extension);
-        let global = store.subset(|r| r.bounce >= 1 && !is_caustic(r));
+        let global = store.subset(is_global);
         let caustic = store.subset(is_caustic);
         let mut maps = DensityMaps {
             stats: DensityStats {
@@ -339,26 +363,35 @@ impl DensityMaps {
                 caustic_rays: caustic.ray_count(),
                 ..Default::default()
             },
-            global: DensityMap::new(global, settings, bounds, false),
-            caustic: DensityMap::new(caustic, settings, bounds, true),
+            global: DensityMap::new(Arc::new(global), settings, bounds, false),
+            caustic: DensityMap::new(Arc::new(caustic), settings, bounds, true),
             settings: *settings,
         };
-        // Refine the lazy trees where the camera looks, in tile order (sequentially: the
-        // render then queries them read-only in parallel). Gather points are not known in
-        // advance, which is why final gathering builds its trees eagerly instead.
-        if let DensitySource::RayMap(metric) = settings.source {
+        maps.refine_along(scene, camera, render);
+        maps.stats.tree_s = t.elapsed().as_secs_f64();
+        maps
+    }
+
+    /// Refines the lazy trees where the camera looks, in tile order (sequentially: the
+    /// render then queries them read-only in parallel). Gather points are not known in
+    /// advance, which is why final gathering builds its trees eagerly instead.
+    pub(super) fn refine_along(
+        &mut self,
+        scene: &PreparedScene,
+        camera: &Camera,
+        render: &RenderSettings,
+    ) {
+        if let DensitySource::RayMap(metric) = self.settings.source {
             let mut scratch = Scratch::default();
             let points = visible_points(scene, camera, render.width, render.height, render.seed);
             // Every other pixel in each direction: the leaves a pixel's query splits serve
             // its neighbours too, so a quarter of the queries refines nearly the same tree.
             for (_, v) in points.iter().filter(|((x, y), _)| x % 2 == 0 && y % 2 == 0) {
                 let n = front_normal(v.si.ng, v.wo);
-                maps.global.warm(v.si.p, n, metric, &mut scratch);
-                maps.caustic.warm(v.si.p, n, metric, &mut scratch);
+                self.global.warm(v.si.p, n, metric, &mut scratch);
+                self.caustic.warm(v.si.p, n, metric, &mut scratch);
             }
         }
-        maps.stats.tree_s = t.elapsed().as_secs_f64();
-        maps
     }
 
     /// Time and size figures so far.

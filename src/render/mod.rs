@@ -7,6 +7,7 @@
 
 mod bsdf;
 mod density;
+mod density_cache;
 mod density_render;
 mod direct;
 mod film;
@@ -17,6 +18,7 @@ mod visible;
 
 pub use bsdf::{Bsdf, BsdfSample, TransportMode};
 pub use density::{DensityMaps, DensitySettings, DensitySource, DensityStats, Neighbourhood};
+pub use density_cache::DensityCache;
 pub use density_render::render_density;
 pub use direct::{LightSample, sample_light};
 pub use film::{RenderSettings, RenderStats, render_image};
