@@ -33,7 +33,7 @@ use super::RayMap;
 use super::leaf_ray::LeafRay;
 use super::node::{Node, NodeKind, dir_bounds, split_box};
 use super::scratch::QueryStats;
-use crate::math::Aabb;
+use super::walk::clip_slab;
 use crate::paths::PathStore;
 
 /// How a traversal enters nodes: [`Lazy`] refines and stamps, [`Frozen`] only reads.
@@ -217,6 +217,8 @@ impl RayMap {
     }
 
     /// The median-midpoint spatial split on the longest axis that separates, or `None`.
+    /// Leaves `split_sides` holding, per reference, which children of the returned split
+    /// it goes to (bit 0 left, bit 1 right).
     fn plan_spatial(&mut self, i: u32, segs: &[LeafRay]) -> Option<Plan> {
         let node = &self.arena.nodes[i as usize];
         let b = node.bounds;
@@ -225,7 +227,14 @@ impl RayMap {
         let ext = b.extent();
         let mut axes = [0usize, 1, 2];
         axes.sort_by(|&a, &c| ext[c].total_cmp(&ext[a]));
+        // Each reference's interval clipped to the leaf's padded box, once: a child's box
+        // differs from it on the split axis only, so one slab test per child gives the
+        // full clip against the child's padded box bit for bit (see `walk.rs`).
+        let clipped = &mut self.split_clipped;
+        clipped.clear();
+        clipped.extend(segs.iter().map(|r| r.seg.clip(&pb)));
         let vals = &mut self.split_vals;
+        let sides = &mut self.split_sides;
         for axis in axes {
             let (lo, hi) = (b.min[axis], b.max[axis]);
             if hi <= lo {
@@ -233,10 +242,14 @@ impl RayMap {
             }
             // Median of the midpoints of the parts inside the leaf.
             vals.clear();
-            vals.extend(segs.iter().map(|LeafRay { seg: s, .. }| {
-                let (ta, tb) = s.clip(&pb).unwrap_or((s.t0, s.t1));
-                s.o[axis] + s.d[axis] * (0.5 * (ta + tb))
-            }));
+            vals.extend(
+                segs.iter()
+                    .zip(clipped.iter())
+                    .map(|(LeafRay { seg: s, .. }, c)| {
+                        let (ta, tb) = c.unwrap_or((s.t0, s.t1));
+                        s.o[axis] + s.d[axis] * (0.5 * (ta + tb))
+                    }),
+            );
             let (_, med, _) = vals.select_nth_unstable_by(n / 2, f32::total_cmp);
             let mut pos = *med;
             if !(pos > lo && pos < hi) {
@@ -246,16 +259,22 @@ impl RayMap {
                 continue;
             }
             // Count both sides; refuse a split that leaves a child with every reference.
-            let (bl, br) = split_box(&b, axis, pos);
-            let (pl, pr) = (
-                geometry_padded(self.pad, &bl),
-                geometry_padded(self.pad, &br),
-            );
+            let (l_lo, l_hi) = (lo - self.pad, pos + self.pad);
+            let (r_lo, r_hi) = (pos - self.pad, hi + self.pad);
+            sides.clear();
             let mut nl = 0;
             let mut nr = 0;
-            for LeafRay { seg: s, .. } in segs {
-                nl += usize::from(s.overlaps(&pl));
-                nr += usize::from(s.overlaps(&pr));
+            for (LeafRay { seg: s, .. }, c) in segs.iter().zip(clipped.iter()) {
+                let side = c.map_or(0u8, |(ta, tb)| {
+                    let (o, d) = (s.o[axis], s.d[axis]);
+                    let inv = 1.0 / d;
+                    let l = clip_slab(o, d, inv, l_lo, l_hi, ta, tb).is_some();
+                    let r = clip_slab(o, d, inv, r_lo, r_hi, ta, tb).is_some();
+                    u8::from(l) | (u8::from(r) << 1)
+                });
+                nl += usize::from(side & 1);
+                nr += usize::from(side >> 1);
+                sides.push(side);
             }
             if nl.max(nr) < n {
                 let cost =
@@ -285,14 +304,14 @@ impl RayMap {
                 axis, pos, nl, nr, ..
             } => {
                 let (bl, br) = split_box(&bounds, axis, pos);
-                let (pl, pr) = (self.padded(&bl), self.padded(&br));
                 left.reserve_exact(nl);
                 right.reserve_exact(nr);
-                for r in &refs {
-                    if r.seg.overlaps(&pl) {
+                debug_assert_eq!(self.split_sides.len(), refs.len());
+                for (r, &side) in refs.iter().zip(&self.split_sides) {
+                    if side & 1 != 0 {
                         left.push(*r);
                     }
-                    if r.seg.overlaps(&pr) {
+                    if side & 2 != 0 {
                         right.push(*r);
                     }
                 }
@@ -336,12 +355,6 @@ impl RayMap {
         self.arena.live += 2;
         self.ref_total = self.ref_total + added - n;
     }
-}
-
-/// `b` grown by `pad` (a free function so it can be called while `split_vals` is borrowed).
-#[inline]
-fn geometry_padded(pad: f32, b: &Aabb) -> Aabb {
-    super::geometry::padded(b, pad)
 }
 
 /// The most balanced sign split of the directions, or `None` if every axis is one-signed.

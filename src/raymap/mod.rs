@@ -156,6 +156,10 @@ pub struct RayMap {
     exhausted_epoch: Option<u32>,
     stats: MapStats,
     split_vals: Vec<f32>,
+    /// Per reference of the leaf being split: its interval clipped to the leaf's box.
+    split_clipped: Vec<Option<(f32, f32)>>,
+    /// Per reference of the leaf being split: the children it goes to (bit 0 left, 1 right).
+    split_sides: Vec<u8>,
     /// Node stack reused by insert and remove walks (no allocation per ray).
     walk_stack: Vec<walk::WalkEntry>,
     /// The nodes one insert or remove walk reached (reused likewise).
@@ -199,6 +203,8 @@ impl RayMap {
             exhausted_epoch: None,
             stats: MapStats::default(),
             split_vals: Vec::new(),
+            split_clipped: Vec::new(),
+            split_sides: Vec::new(),
             walk_stack: Vec::new(),
             walk_nodes: Vec::new(),
             deferred: patch::RemovedSet::default(),

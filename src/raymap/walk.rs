@@ -23,7 +23,15 @@ pub(crate) type WalkEntry = (u32, f32, f32);
 /// `[ta, tb]` clipped to the slab `[lo, hi]` of one axis (`o`, `d` the ray's components on
 /// it, `inv = 1 / d`), exactly as `clip_interval` clips that axis.
 #[inline(always)]
-fn clip_slab(o: f32, d: f32, inv: f32, lo: f32, hi: f32, ta: f32, tb: f32) -> Option<(f32, f32)> {
+pub(crate) fn clip_slab(
+    o: f32,
+    d: f32,
+    inv: f32,
+    lo: f32,
+    hi: f32,
+    ta: f32,
+    tb: f32,
+) -> Option<(f32, f32)> {
     if d.abs() < PARALLEL {
         return (o >= lo && o <= hi).then_some((ta, tb));
     }

@@ -140,7 +140,7 @@ pub struct DensityStats {
 
 /// One gathering structure over one set of rays.
 pub(super) enum Gather {
-    Rays(RayMap),
+    Rays(Box<RayMap>),
     Photons(PhotonMap),
 }
 
@@ -205,9 +205,11 @@ impl DensityMap {
             // Gather rays land anywhere, where a lazy tree would still be one big leaf:
             // with final gathering the whole tree is built up front.
             DensitySource::RayMap(_) if settings.final_gather > 0 => {
-                Gather::Rays(RayMap::build_eager(&store, bounds, map_settings))
+                Gather::Rays(Box::new(RayMap::build_eager(&store, bounds, map_settings)))
             }
-            DensitySource::RayMap(_) => Gather::Rays(RayMap::new(&store, bounds, map_settings)),
+            DensitySource::RayMap(_) => {
+                Gather::Rays(Box::new(RayMap::new(&store, bounds, map_settings)))
+            }
             DensitySource::PhotonMap => {
                 Gather::Photons(PhotonMap::build(&store, PhotonMapKind::default()))
             }

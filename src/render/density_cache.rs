@@ -97,7 +97,7 @@ impl DensityMaps {
             let (k, radius) = DensityMap::size(settings, caustic);
             DensityMap {
                 store: Arc::clone(&store),
-                gather: Gather::Rays(gather),
+                gather: Gather::Rays(Box::new(gather)),
                 k,
                 radius,
                 caustic,
@@ -123,7 +123,10 @@ impl DensityMaps {
     #[must_use]
     pub fn into_cache(self) -> Option<DensityCache> {
         match (self.global.gather, self.caustic.gather) {
-            (Gather::Rays(global), Gather::Rays(caustic)) => Some(DensityCache { global, caustic }),
+            (Gather::Rays(global), Gather::Rays(caustic)) => Some(DensityCache {
+                global: *global,
+                caustic: *caustic,
+            }),
             _ => None,
         }
     }
