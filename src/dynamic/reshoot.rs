@@ -32,7 +32,7 @@ pub fn reshoot(
     let mut out = Reshot::default();
     // Cut first, so that only rays of the traced scene are renumbered.
     for (&path, &cut) in cuts {
-        out.removed.extend(store.truncate_path(path, cut as usize));
+        store.truncate_path_into(path, cut as usize, &mut out.removed);
     }
     if !renumber.is_empty() {
         store.remap_end_instances(|e| {
@@ -74,7 +74,7 @@ pub fn reshoot(
         if let Some(light) = light {
             store.set_light(path, light);
         }
-        out.added.extend(store.append_rays(path, rays));
+        store.append_rays_into(path, rays, &mut out.added);
     }
     out
 }

@@ -82,15 +82,19 @@ impl PathStore {
     /// Removes the rays of path `i` from bounce `from` on, returning their keys and values
     /// (so an index over them can be updated).
     pub fn truncate_path(&mut self, i: u32, from: usize) -> Vec<(RayKey, StoredRay)> {
+        let mut out = Vec::new();
+        self.truncate_path_into(i, from, &mut out);
+        out
+    }
+
+    /// As [`PathStore::truncate_path`], appending the removed rays to `out`.
+    pub fn truncate_path_into(&mut self, i: u32, from: usize, out: &mut Vec<(RayKey, StoredRay)>) {
         let path = &mut self.paths[i as usize];
-        if from >= path.rays.len() {
-            return Vec::new();
+        for k in path.rays.drain(from.min(path.rays.len())..) {
+            if let Some(r) = self.rays.remove(k) {
+                out.push((k, r));
+            }
         }
-        let removed: Vec<RayKey> = path.rays.drain(from..).collect();
-        removed
-            .into_iter()
-            .filter_map(|k| self.rays.remove(k).map(|r| (k, r)))
-            .collect()
     }
 
     /// Appends `rays` to path `i` (continuing its bounce numbering), returning the new keys.
@@ -100,6 +104,17 @@ impl PathStore {
         rays: impl IntoIterator<Item = StoredRay>,
     ) -> Vec<RayKey> {
         let mut keys = Vec::new();
+        self.append_rays_into(i, rays, &mut keys);
+        keys
+    }
+
+    /// As [`PathStore::append_rays`], appending the new keys to `keys`.
+    pub fn append_rays_into(
+        &mut self,
+        i: u32,
+        rays: impl IntoIterator<Item = StoredRay>,
+        keys: &mut Vec<RayKey>,
+    ) {
         for mut r in rays {
             let path = &mut self.paths[i as usize];
             r.path = i;
@@ -108,7 +123,6 @@ impl PathStore {
             self.paths[i as usize].rays.push(k);
             keys.push(k);
         }
-        keys
     }
 
     /// Replaces every ray's `end_instance` `e` by `new_index(e)` (escaped rays keep
