@@ -15,10 +15,14 @@ use crate::math::Aabb;
 use crate::paths::{PathStore, RayKey};
 
 /// A lazy box query splits only leaves holding more than this many times
-/// [`super::RayMapSettings::max_leaf_rays`] references. Box queries come once per edit,
-/// so a split must pay for itself over many of them; leaves that merely grew past the
-/// limit by insertions are scanned as they are.
-const BOX_SPLIT_FACTOR: usize = 4;
+/// [`super::RayMapSettings::max_leaf_rays`] references (65,536 at the default). Box
+/// queries come once per edit, and each split they make is paid again by every later
+/// patch, which walks the rays it replaces through the finer tree: on the bundled
+/// animations (`raymap bench update`, 32 frames) a factor of 4 gave full / incremental
+/// 0.86× (glass sphere), 1.44× (block) and 29.6× (large room), 1024 gave 1.29×, 2.01× and
+/// 35.6×, and never splitting 1.68×, 2.33× and 18.9× — the large room's small box then
+/// scans every ray.
+const BOX_SPLIT_FACTOR: usize = 1024;
 
 /// Stack-entry flag: the node's padded box lies inside the query box.
 const INSIDE: u32 = 1 << 31;
