@@ -158,7 +158,9 @@ pub struct RenderOptions {
 pub struct Engine {
     prepared: PreparedScene,
     settings: EngineSettings,
-    store: PathStore,
+    /// The photon paths. Shared with the density maps while a render runs, so a render
+    /// does not copy them; updates get it back unshared (`Arc::make_mut`).
+    store: Arc<PathStore>,
     map: RayMap,
     scratch: QueryScratch,
     /// The last update started the ray map afresh instead of patching it.
@@ -233,7 +235,7 @@ impl Engine {
             ids,
             prepared,
             settings,
-            store,
+            store: Arc::new(store),
             map,
             scratch: QueryScratch::default(),
             map_restarted: false,
@@ -275,7 +277,7 @@ impl Engine {
 
     /// The store and the ray map, the map mutable for lazily refining (`&mut`) queries.
     pub fn store_and_ray_map(&mut self) -> (&PathStore, &mut RayMap) {
-        (&self.store, &mut self.map)
+        (&*self.store, &mut self.map)
     }
 
     /// True when the scene was edited since the last update.
@@ -523,7 +525,12 @@ impl Engine {
         let (stats, delta) = crate::dynamic::update(
             UpdateTarget {
                 prepared: &mut self.prepared,
-                store: &mut self.store,
+                // Unshared between renders (the maps give their handles back), so this
+                // does not copy.
+                store: {
+                    debug_assert_eq!(Arc::strong_count(&self.store), 1);
+                    Arc::make_mut(&mut self.store)
+                },
                 map: &mut self.map,
                 scratch: &mut self.scratch,
                 refine_search: !self.map_restarted,
@@ -583,7 +590,7 @@ impl Engine {
             };
             let mut maps = DensityMaps::from_cache(
                 &self.prepared,
-                Arc::new(self.store.clone()),
+                Arc::clone(&self.store),
                 cache,
                 &density,
                 camera,

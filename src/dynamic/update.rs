@@ -228,9 +228,10 @@ pub fn update(
     stats.retrace_ms = ms(t);
 
     // Patch the ray map; or start it afresh (one lazy root leaf, refined again by later
-    // queries) when the edit replaced more than 1/REBUILD_FRACTION of the rays — patching
-    // costs about 50× a fresh map per ray replaced — or when the scene grew out of its
-    // root box (rays outside it are not indexed).
+    // queries) when the edit replaced more than 1/REBUILD_FRACTION of the rays — a
+    // replaced ray costs several times what indexing it in a fresh map does (block slide:
+    // patch 13 ms for ≈ 88,700 rays out and in, fresh map 11 ms for 345,000) — or when the
+    // scene grew out of its root box (rays outside it are not indexed).
     let t = Instant::now();
     let bounds = prepared.scene.bounds();
     let mut root = map.bounds();

@@ -29,10 +29,10 @@ use std::collections::HashSet;
 use rayon::prelude::*;
 use slotmap::Key;
 
-use super::RayMap;
 use super::geometry::Seg;
 use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
+use super::{RayMap, RayMapSettings};
 use crate::paths::{PathStore, RayKey, StoredRay};
 
 /// Rays per parallel walk task (large enough to amortise the task, small enough to balance).
@@ -48,6 +48,12 @@ const DEFER_MIN_REFS: usize = 256;
 
 /// Deferred references are filtered out once they exceed 1/this of all references.
 const DEFERRED_FRACTION: usize = 8;
+
+/// True when, under `settings`, a leaf of `refs` references keeps removed rays as stale
+/// references.
+fn defers_filtering(settings: &RayMapSettings, refs: usize) -> bool {
+    settings.defer_large_leaf_removals && refs >= DEFER_MIN_REFS
+}
 
 /// What one [`RayMap::patch`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -184,9 +190,7 @@ impl RayMap {
                 removals[leaf as usize] += 1;
             }
             let defers = |leaf: u32| match &self.arena.nodes[leaf as usize].kind {
-                NodeKind::Leaf { refs, .. } => {
-                    self.settings.defer_large_leaf_removals && refs.len() >= DEFER_MIN_REFS
-                }
+                NodeKind::Leaf { refs, .. } => defers_filtering(&self.settings, refs.len()),
                 _ => false,
             };
             for &(leaf, j) in reached.iter().flatten() {
@@ -229,7 +233,7 @@ impl RayMap {
         }
 
         let gone = RemovedSet::from_keys(removed.iter().map(|(k, _)| *k));
-        let allow_defer = self.settings.defer_large_leaf_removals;
+        let settings = self.settings;
         let deferred = &self.deferred;
         let (refs_removed, refs_added, leaves_touched) = self
             .arena
@@ -251,7 +255,7 @@ impl RayMap {
                     return (0, 0, 0);
                 }
                 let before = refs.len();
-                let defer = !flush && c != u32::MAX && before >= DEFER_MIN_REFS && allow_defer;
+                let defer = !flush && c != u32::MAX && defers_filtering(&settings, before);
                 if c > 0 && defer {
                     *stale += c;
                 } else if c > 0 || old_stale {
@@ -341,6 +345,7 @@ impl RayMap {
 
 #[cfg(test)]
 mod tests {
+    use super::DEFERRED_FRACTION;
     use crate::color::Rgb;
     use crate::math::{Aabb, Vec3};
     use crate::paths::{PathStore, StoredRay};
@@ -450,6 +455,11 @@ mod tests {
         let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
         let mut map = RayMap::build_eager(&store, b, settings);
         assert!(map.leaf_count() > 1, "the test wants several large leaves");
+        // The same tree patched without deferral: its references are the live ones, so the
+        // difference is exactly the stale references the deferring map holds.
+        let mut exact = map.clone();
+        exact.settings.defer_large_leaf_removals = false;
+        let mut most_stale = 0;
         let mut deferred = 0;
         let mut flushed = false;
         for round in 0..80u32 {
@@ -462,8 +472,17 @@ mod tests {
                 added.extend(store.append_rays(p as u32, (first..first + 5).map(ray)));
             }
             let stats = map.patch(&store, &gone, &added);
+            assert_eq!(exact.patch(&store, &gone, &added).refs_deferred, 0);
             deferred += stats.refs_deferred;
             flushed |= stats.flushed;
+            // The flush rule bounds the stale references by 1/8 of the map's.
+            let stale = map.reference_count() - exact.reference_count();
+            assert!(
+                stale * DEFERRED_FRACTION <= map.reference_count(),
+                "round {round}: {stale} stale of {} references",
+                map.reference_count()
+            );
+            most_stale = most_stale.max(stale);
             if round % 4 != 3 {
                 continue;
             }
@@ -500,11 +519,6 @@ mod tests {
             "the deferred references were never flushed ({deferred} deferred, {} refs)",
             map.reference_count()
         );
-        // Stale references stay bounded by the flush rule.
-        let live: usize = store.ray_count();
-        assert!(
-            map.reference_count() * 7 <= live * 8 * 4,
-            "stale references pile up"
-        );
+        assert!(most_stale > 0, "no stale reference was ever held");
     }
 }

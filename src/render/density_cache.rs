@@ -103,11 +103,17 @@ impl DensityMaps {
                 caustic,
             }
         };
+        let (global_rays, caustic_rays) = store.rays().fold((0, 0), |(g, c), (_, r)| {
+            (
+                g + usize::from(is_global(r)),
+                c + usize::from(is_caustic(r)),
+            )
+        });
         let mut maps = DensityMaps {
             stats: DensityStats {
                 paths: store.path_count(),
-                global_rays: store.rays().filter(|(_, r)| is_global(r)).count(),
-                caustic_rays: store.rays().filter(|(_, r)| is_caustic(r)).count(),
+                global_rays,
+                caustic_rays,
                 ..Default::default()
             },
             global: map(cache.global, false),
