@@ -38,9 +38,12 @@ use crate::paths::{PathStore, RayKey, StoredRay};
 /// Rays per parallel walk task (large enough to amortise the task, small enough to balance).
 const WALK_CHUNK: usize = 4096;
 
-/// References one removal walk costs as much as filtering (measured on the Cornell box
-/// block-slide animation: a walk ≈ 0.5 µs, filtering a reference ≈ 2.5 ns).
-const WALK_COST_REFS: usize = 200;
+/// References one removal walk costs as much as filtering. Measured on the bundled
+/// animations: walking 47,000 rays of the block slide through its tree took 21 ms on one
+/// thread (≈ 0.45 µs a ray); filtering the large room's 708,000 references took ≈ 5 ms on
+/// two (≈ 14 ns of thread time a reference). Both bundled cases fall far from the
+/// crossover.
+const WALK_COST_REFS: usize = 32;
 
 /// Leaves holding at least this many references (4 × the default leaf size: leaves that
 /// a query reaching them would split) defer their filtering.
