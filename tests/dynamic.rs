@@ -157,6 +157,73 @@ fn moving_the_short_block_reshoots_only_the_paths_it_touches() {
 }
 
 #[test]
+fn an_edit_touching_most_rays_traces_every_path_afresh() {
+    // The short block lifted to just under the light and back: most paths start by
+    // hitting it (or stop doing so), so every path is traced afresh, and then a small
+    // move is cut and reshot again over the fresh store and map.
+    let mut engine = Engine::new(cornell(), settings(2000, 5)).unwrap();
+    let lifted = translated(&engine, "short_block", Vec3::new(-0.092, 0.36, -0.11));
+    for (xf, retraced_all) in [
+        (lifted, true),
+        (translated(&engine, "short_block", Vec3::ZERO), true),
+        (
+            translated(&engine, "short_block", Vec3::new(0.01, 0.0, 0.0)),
+            false,
+        ),
+    ] {
+        engine.set_transform("short_block", xf).unwrap();
+        let stats = engine.update().unwrap();
+        assert_eq!(stats.retraced_all, retraced_all, "{stats:?}");
+        assert_eq!(stats.map_rebuilt, retraced_all, "{stats:?}");
+        assert!(stats.affected_paths < engine.store().path_count() as u64);
+        assert_no_ray_missed(&stats);
+        assert_equals_full_retrace(&engine);
+        assert_map_like_fresh(&mut engine, 2);
+    }
+}
+
+#[test]
+fn updates_do_not_depend_on_the_thread_count() {
+    // Small moves (cut and reshot, the map patched) and large ones (traced afresh): the
+    // store's rays and the keys each path lists are the same with 1, 2 and 3 threads.
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut engine = Engine::new(cornell(), settings(40_000, 9)).unwrap();
+            let mut retraced_all = Vec::new();
+            for by in [
+                Vec3::new(0.02, 0.0, -0.01),
+                Vec3::new(-0.092, 0.36, -0.11),
+                Vec3::new(0.0, -0.2, 0.0),
+                Vec3::new(0.01, 0.0, 0.0),
+            ] {
+                let xf = translated(&engine, "short_block", by);
+                engine.set_transform("short_block", xf).unwrap();
+                retraced_all.push(engine.update().unwrap().retraced_all);
+            }
+            // Both ways of updating ran (several reshoot batches for the small moves).
+            assert_eq!(retraced_all, [false, true, true, false]);
+            let keys: Vec<_> = engine
+                .store()
+                .paths()
+                .iter()
+                .map(|p| p.rays.clone())
+                .collect();
+            (engine.store().clone(), keys)
+        })
+    };
+    let (store, keys) = run(1);
+    for threads in [2, 3] {
+        let (other, other_keys) = run(threads);
+        assert_eq!(other.first_difference(&store), None, "{threads} threads");
+        assert!(other_keys == keys, "{threads} threads: keys differ");
+    }
+}
+
+#[test]
 fn leaving_the_root_box_scans_the_store_and_rebuilds_the_map() {
     let mut engine = Engine::new(cornell(), settings(1500, 3)).unwrap();
     let xf = translated(&engine, "tall_block", Vec3::new(0.0, 0.0, 2.0));

@@ -439,6 +439,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 "retrace_ms": st.retrace_ms,
                 "map_ms": st.map_ms,
                 "map_rebuilt": st.map_rebuilt,
+                "retraced_all": st.retraced_all,
                 "scan_fallbacks": st.scan_fallbacks,
                 "store_equal": equal,
             }));

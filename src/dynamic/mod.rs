@@ -46,6 +46,7 @@
 //! renumbered (a pass over every ray), as a full retrace would number them.
 
 pub mod changes;
+mod cuts;
 mod emission;
 pub(crate) mod reshoot;
 mod search;

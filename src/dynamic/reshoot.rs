@@ -1,11 +1,22 @@
 //! Cutting affected paths and reshooting their suffixes with their own random streams.
+//!
+//! The suffixes are traced in batches, in parallel, while the store (which is not shared
+//! between threads) takes the previous batch's rays: cutting overlaps the first batch and
+//! appending overlaps the next one. The store sees the same operations in the same order
+//! whatever the thread count, so its keys do not depend on it.
 
 use rayon::prelude::*;
 
-use crate::dynamic::search::Cuts;
+use crate::dynamic::cuts::Cuts;
 use crate::paths::{PathStore, RayKey, StoredRay};
-use crate::photon::{PhotonSettings, retrace_from, trace_path};
+use crate::photon::{PhotonSettings, retrace_from_into, trace_path_into};
 use crate::render::PreparedScene;
+
+/// Paths traced by one parallel task.
+const PATHS_PER_TASK: usize = 128;
+
+/// Tasks per batch: the store appends one batch while the next is traced.
+const TASKS_PER_BATCH: usize = 32;
 
 /// The rays a reshoot took out of the store and put in.
 #[derive(Debug, Default)]
@@ -16,12 +27,27 @@ pub struct Reshot {
     pub added: Vec<RayKey>,
 }
 
+/// One path to reshoot: from bounce `cut` on, continuing from the kept ray `prefix`
+/// (`None`: the whole path, light included).
+struct Job {
+    path: u32,
+    cut: u32,
+    prefix: Option<StoredRay>,
+}
+
+/// What one task traced: per job, the light when the whole path was traced and the end of
+/// its rays in `rays`.
+struct Traced {
+    ends: Vec<(Option<u32>, usize)>,
+    rays: Vec<StoredRay>,
+}
+
 /// Cuts every path of `cuts` at its bounce and reshoots the suffix in `scene` (the edited
 /// scene, accelerator updated): bounce 0 traces the path anew (light included), bounce
-/// `b ≥ 1` calls [`retrace_from`] from the kept ray `b − 1`. Between cutting and
-/// reshooting, the kept rays' end instances are renumbered by `renumber` (traced-scene
-/// index → edited-scene index; empty when indices did not shift) — every ray that ended on
-/// a removed instance is among the cut ones.
+/// `b ≥ 1` continues from the kept ray `b − 1` as [`crate::photon::retrace_from`] does.
+/// The kept rays' end instances are renumbered by `renumber` (traced-scene index →
+/// edited-scene index; empty when indices did not shift) — every ray that ended on a
+/// removed instance is among the cut ones.
 pub fn reshoot(
     scene: &PreparedScene,
     settings: &PhotonSettings,
@@ -29,52 +55,110 @@ pub fn reshoot(
     cuts: &Cuts,
     renumber: &[Option<u32>],
 ) -> Reshot {
-    let mut out = Reshot::default();
-    // Cut first, so that only rays of the traced scene are renumbered.
-    for (&path, &cut) in cuts {
-        store.truncate_path_into(path, cut as usize, &mut out.removed);
-    }
-    if !renumber.is_empty() {
-        store.remap_end_instances(|e| {
-            let new = renumber.get(e as usize).copied().flatten();
-            debug_assert!(new.is_some(), "a kept ray ended on removed instance {e}");
-            new.unwrap_or(StoredRay::ESCAPED)
-        });
-    }
-    // Reshoot in parallel; each path draws only from its own streams.
-    let mut jobs: Vec<(u32, u32, Option<StoredRay>)> = Vec::with_capacity(cuts.len());
-    for (&path, &cut) in cuts {
-        let prefix = cut
-            .checked_sub(1)
-            .and_then(|b| store.path(path).rays.get(b as usize))
-            .and_then(|&k| store.ray(k))
-            .copied();
-        if prefix.is_none() && cut > 0 {
-            // No kept ray to continue from (cannot happen for cuts within a path): trace
-            // the whole path instead, which is exact too.
-            out.removed.extend(store.truncate_path(path, 0));
+    let renumbered = |e: u32| {
+        if e == StoredRay::ESCAPED || renumber.is_empty() {
+            return e;
         }
-        jobs.push((path, cut, prefix));
-    }
-    let traced: Vec<(u32, Option<u32>, Vec<StoredRay>)> = jobs
-        .par_iter()
-        .map(|&(path, cut, prefix)| match prefix {
-            Some(prefix) => (
-                path,
-                None,
-                retrace_from(scene, settings, path, cut, &prefix),
-            ),
-            None => {
-                let (light, rays) = trace_path(scene, settings, path);
-                (path, Some(light), rays)
-            }
+        let new = renumber.get(e as usize).copied().flatten();
+        debug_assert!(new.is_some(), "a kept ray ended on removed instance {e}");
+        new.unwrap_or(StoredRay::ESCAPED)
+    };
+    // Read every continuation ray before anything is cut; sizes for the outputs.
+    let mut removed_rays = 0;
+    let jobs: Vec<Job> = cuts
+        .iter()
+        .map(|(path, cut)| {
+            let rays = &store.path(path).rays;
+            let prefix = cut
+                .checked_sub(1)
+                .and_then(|b| rays.get(b as usize))
+                .and_then(|&k| store.ray(k))
+                .map(|r| StoredRay {
+                    end_instance: renumbered(r.end_instance),
+                    ..*r
+                });
+            // No kept ray to continue from (cannot happen for cuts within a path): the
+            // whole path is traced instead, which is exact too.
+            let cut = if prefix.is_some() { cut } else { 0 };
+            removed_rays += rays.len().saturating_sub(cut as usize);
+            Job { path, cut, prefix }
         })
         .collect();
-    for (path, light, rays) in traced {
-        if let Some(light) = light {
-            store.set_light(path, light);
+    let mut out = Reshot {
+        removed: Vec::with_capacity(removed_rays),
+        added: Vec::with_capacity(removed_rays + removed_rays / 8),
+    };
+
+    let trace_batch = |b: usize| -> Vec<Traced> {
+        let batch = PATHS_PER_TASK * TASKS_PER_BATCH;
+        let end = ((b + 1) * batch).min(jobs.len());
+        jobs[(b * batch).min(end)..end]
+            .par_chunks(PATHS_PER_TASK)
+            .map(|task| {
+                let mut traced = Traced {
+                    ends: Vec::with_capacity(task.len()),
+                    rays: Vec::with_capacity(task.len() * 4),
+                };
+                for job in task {
+                    let light = match &job.prefix {
+                        Some(prefix) => {
+                            retrace_from_into(
+                                scene,
+                                settings,
+                                job.path,
+                                job.cut,
+                                prefix,
+                                &mut traced.rays,
+                            );
+                            None
+                        }
+                        None => Some(trace_path_into(scene, settings, job.path, &mut traced.rays)),
+                    };
+                    traced.ends.push((light, traced.rays.len()));
+                }
+                traced
+            })
+            .collect()
+    };
+    let mut job_index = 0;
+    let mut append = |store: &mut PathStore, added: &mut Vec<RayKey>, traced: Vec<Traced>| {
+        for task in traced {
+            let mut start = 0;
+            for (light, end) in task.ends {
+                let path = jobs[job_index].path;
+                job_index += 1;
+                if let Some(light) = light {
+                    store.set_light(path, light);
+                }
+                store.append_rays_into(path, task.rays[start..end].iter().copied(), added);
+                start = end;
+            }
         }
-        store.append_rays_into(path, rays, &mut out.added);
+    };
+
+    let batches = jobs.len().div_ceil(PATHS_PER_TASK * TASKS_PER_BATCH);
+    // Cut (and renumber) while the first batch is traced, so that only rays of the traced
+    // scene are renumbered.
+    let (mut pending, ()) = rayon::join(
+        || trace_batch(0),
+        || {
+            for job in &jobs {
+                store.truncate_path_into(job.path, job.cut as usize, &mut out.removed);
+            }
+            if !renumber.is_empty() {
+                store.remap_end_instances(renumbered);
+            }
+        },
+    );
+    for b in 1..batches {
+        let previous = std::mem::take(&mut pending);
+        let (next, ()) = rayon::join(
+            || trace_batch(b),
+            || append(store, &mut out.added, previous),
+        );
+        pending = next;
     }
+    append(store, &mut out.added, pending);
+    debug_assert_eq!(job_index, jobs.len());
     out
 }

@@ -1,7 +1,7 @@
 //! Finding the rays a change affects: swept boxes, ray-map box queries (or scans), and
 //! the exact per-ray tests.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{HashMap, HashSet};
 
 use rayon::prelude::*;
 
@@ -11,16 +11,6 @@ use crate::math::{Aabb, Ray, Vec3};
 use crate::paths::{PathStore, RayKey, StoredRay};
 use crate::raymap::{QueryScratch, RayMap};
 use crate::scene::Scene;
-
-/// The first bounce to reshoot, per affected path (ordered by path index).
-pub type Cuts = BTreeMap<u32, u32>;
-
-/// Records that path `path` must be reshot from bounce `bounce` on (keeps the earliest).
-pub fn cut_at(cuts: &mut Cuts, path: u32, bounce: u32) {
-    cuts.entry(path)
-        .and_modify(|b| *b = (*b).min(bounce))
-        .or_insert(bounce);
-}
 
 /// How far along a ray of `length` metres a new hit can still win against the hit at
 /// `length`: a little further, so that a tie (broken by instance index) is not missed.
@@ -274,15 +264,5 @@ mod tests {
         // The swept box holds both poses with a margin.
         let b = swept_box(&moved, &accel, &old);
         assert!(b.min.y < -0.5 && b.max.y > 0.0 && b.contains(Vec3::new(1.0, -0.5, 1.0)));
-    }
-
-    #[test]
-    fn cuts_keep_the_earliest_bounce() {
-        let mut cuts = Cuts::new();
-        cut_at(&mut cuts, 4, 3);
-        cut_at(&mut cuts, 4, 1);
-        cut_at(&mut cuts, 4, 2);
-        cut_at(&mut cuts, 2, 0);
-        assert_eq!(cuts.into_iter().collect::<Vec<_>>(), vec![(2, 0), (4, 1)]);
     }
 }

@@ -29,8 +29,11 @@ pub struct UpdateStats {
     pub rays_removed: u64,
     /// Rays added to the store and the ray map.
     pub rays_added: u64,
-    /// True when the ray map was rebuilt (the scene grew out of its root box) instead of
-    /// patched.
+    /// True when every path was traced afresh instead of cut and reshot (every path's
+    /// emission changed, or the cut suffixes held most of the rays).
+    pub retraced_all: bool,
+    /// True when the ray map was started afresh (most rays replaced, or the scene grew
+    /// out of its root box) instead of patched.
     pub map_rebuilt: bool,
     /// Updating the acceleration structure and the light set, milliseconds.
     pub accel_ms: f64,

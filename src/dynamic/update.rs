@@ -4,11 +4,10 @@ use std::collections::HashSet;
 use std::time::Instant;
 
 use crate::dynamic::changes::SceneChanges;
+use crate::dynamic::cuts::Cuts;
 use crate::dynamic::emission::{EmissionInputs, emission_check};
 use crate::dynamic::reshoot::{Reshot, reshoot};
-use crate::dynamic::search::{
-    Cuts, brute_force, candidates, cut_at, exact_test, material_test, swept_box,
-};
+use crate::dynamic::search::{brute_force, candidates, exact_test, material_test, swept_box};
 use crate::dynamic::stats::{CrossCheck, UpdateStats};
 use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
@@ -19,6 +18,14 @@ use crate::scene::LightSet;
 /// The ray map is started afresh instead of patched when more than 1/this of the rays were
 /// replaced (removed plus added, against the rays stored after the update).
 const REBUILD_FRACTION: usize = 2;
+
+/// Every path is traced afresh instead of cut and reshot when the cut suffixes hold more
+/// than this fraction of the stored rays. Measured on the Cornell box (block lift, 100,000
+/// paths, 2 threads): reshooting 72 % of the rays took 69 ms and 83 % took 73 ms, against
+/// 80 and 74 ms for tracing all of them.
+const RETRACE_NUMERATOR: usize = 3;
+/// See [`RETRACE_NUMERATOR`].
+const RETRACE_DENOMINATOR: usize = 4;
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {
@@ -142,12 +149,12 @@ pub fn update(
 
     // Exact tests: geometry, then materials; then the emission verdicts.
     let t = Instant::now();
-    let mut cuts = Cuts::new();
+    let mut cuts = Cuts::new(store.path_count());
     for (c, f) in changes.objects.iter().zip(&found) {
         let hits = exact_test(store, &f.keys, c, &prepared.accel);
         stats.affected_rays += hits.len() as u64;
         for (path, bounce) in hits {
-            cut_at(&mut cuts, path, bounce);
+            cuts.cut_at(path, bounce);
         }
     }
     if cross_check {
@@ -180,7 +187,7 @@ pub fn update(
         stats.material_candidates = candidates;
         stats.affected_rays += hits.len() as u64;
         for (path, bounce) in hits {
-            cut_at(&mut cuts, path, bounce);
+            cuts.cut_at(path, bounce);
         }
     }
     stats.emission_checked_paths = emission.checked;
@@ -191,20 +198,30 @@ pub fn update(
     };
     stats.affected_rays += stats.emission_changed_paths;
     for &path in &emission.reshoot {
-        cut_at(&mut cuts, path, 0);
+        cuts.cut_at(path, 0);
     }
     exact_ms += ms(t);
     stats.exact_ms = exact_ms;
 
-    // Cut and reshoot; when every path is reshot whole, trace them afresh instead (the
-    // same rays, without cutting and appending path by path).
+    // Cut and reshoot; when every path is reshot whole, or the cut suffixes hold most of
+    // the rays, trace every path afresh instead: the same rays (a path's random numbers
+    // depend only on its index and bounce), without cutting and appending path by path.
     let t = Instant::now();
-    if every_path {
+    let suffix_rays: usize = cuts
+        .iter()
+        .map(|(path, cut)| store.path(path).rays.len().saturating_sub(cut as usize))
+        .sum();
+    if every_path || suffix_rays * RETRACE_DENOMINATOR > store.ray_count() * RETRACE_NUMERATOR {
         let old_rays = store.ray_count() as u64;
-        *store = trace_photons(prepared, settings);
-        stats.affected_paths = store.path_count() as u64;
+        let old_store = std::mem::replace(store, trace_photons(prepared, settings));
+        stats.affected_paths = if every_path {
+            store.path_count() as u64
+        } else {
+            cuts.len() as u64
+        };
         stats.rays_removed = old_rays;
         stats.rays_added = store.ray_count() as u64;
+        stats.retraced_all = true;
         stats.retrace_ms = ms(t);
         let t = Instant::now();
         let bounds = prepared.scene.bounds();
@@ -212,7 +229,13 @@ pub fn update(
         if !(bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max))) {
             root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
         }
-        *map = RayMap::new(store, root, *map.settings());
+        // Freeing the old store's 100,000s of allocations (2–7 ms on the Cornell box)
+        // overlaps the new map's root build.
+        let (fresh_map, ()) = rayon::join(
+            || RayMap::new(store, root, *map.settings()),
+            || drop(old_store),
+        );
+        *map = fresh_map;
         stats.map_rebuilt = true;
         stats.map_ms = ms(t);
         stats.total_ms = ms(start);
