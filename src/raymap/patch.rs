@@ -76,11 +76,15 @@ pub struct PatchStats {
 }
 
 /// A set of removed ray keys, looked up by slot bit first (almost every kept key fails
-/// there).
+/// there), then by the slot's removed version. A slot removed again after being reused
+/// (deferred removals of several patches) keeps its other versions in `others`.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct RemovedSet {
     bits: Vec<u64>,
-    keys: HashSet<RayKey>,
+    /// Per slot, the version removed (0: none; slotmap versions of live keys are odd).
+    versions: Vec<u32>,
+    others: HashSet<RayKey>,
+    len: usize,
 }
 
 impl RemovedSet {
@@ -92,20 +96,33 @@ impl RemovedSet {
 
     fn insert(&mut self, k: RayKey) {
         let s = slot(k);
-        if s / 64 >= self.bits.len() {
-            self.bits.resize(s / 64 + 1, 0);
+        if s >= self.versions.len() {
+            self.versions.resize((s + 1).next_power_of_two(), 0);
+            self.bits.resize(self.versions.len().div_ceil(64), 0);
+        }
+        let v = version(k);
+        let held = &mut self.versions[s];
+        if *held == v || (*held != 0 && self.others.contains(&k)) {
+            return;
+        }
+        if *held == 0 {
+            *held = v;
+        } else {
+            self.others.insert(k);
         }
         self.bits[s / 64] |= 1 << (s % 64);
-        self.keys.insert(k);
+        self.len += 1;
     }
 
     fn is_empty(&self) -> bool {
-        self.keys.is_empty()
+        self.len == 0
     }
 
     fn clear(&mut self) {
-        self.bits.clear();
-        self.keys.clear();
+        self.bits.iter_mut().for_each(|w| *w = 0);
+        self.versions.iter_mut().for_each(|v| *v = 0);
+        self.others.clear();
+        self.len = 0;
     }
 
     #[inline]
@@ -114,7 +131,8 @@ impl RemovedSet {
         self.bits
             .get(s / 64)
             .is_some_and(|w| w & (1 << (s % 64)) != 0)
-            && self.keys.contains(&k)
+            && (self.versions[s] == version(k)
+                || (!self.others.is_empty() && self.others.contains(&k)))
     }
 }
 
@@ -122,6 +140,12 @@ impl RemovedSet {
 #[inline]
 fn slot(k: RayKey) -> usize {
     (k.data().as_ffi() & 0xffff_ffff) as usize
+}
+
+/// The slot version of a key (the high half of its bits; never 0).
+#[inline]
+fn version(k: RayKey) -> u32 {
+    (k.data().as_ffi() >> 32) as u32
 }
 
 impl RayMap {
