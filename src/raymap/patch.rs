@@ -388,6 +388,25 @@ mod tests {
         )
     }
 
+    #[test]
+    fn removed_sets_hold_every_version_of_a_reused_slot() {
+        use slotmap::{Key, KeyData};
+        let key = |slot: u64, version: u64| {
+            crate::paths::RayKey::from(KeyData::from_ffi((version << 32) | slot))
+        };
+        let mut set = super::RemovedSet::from_keys([key(3, 1), key(700, 5), key(3, 7)]);
+        set.insert(key(3, 7));
+        for k in [key(3, 1), key(700, 5), key(3, 7)] {
+            assert!(set.contains(k), "{k:?}");
+        }
+        for k in [key(3, 3), key(700, 1), key(4, 1), key(1 << 20, 1)] {
+            assert!(!set.contains(k), "{k:?}");
+        }
+        assert!(!set.is_empty() && !key(3, 1).is_null());
+        set.clear();
+        assert!(set.is_empty() && !set.contains(key(3, 1)) && !set.contains(key(3, 7)));
+    }
+
     /// Leaf contents in node order: the full observable state of the references.
     fn leaves(map: &RayMap) -> Vec<Vec<crate::paths::RayKey>> {
         map.arena
