@@ -13,6 +13,7 @@ use super::node::NodeKind;
 use super::scratch::QueryScratch;
 use crate::math::Aabb;
 use crate::paths::{PathStore, RayKey};
+use rayon::prelude::*;
 
 /// A lazy box query splits only leaves holding more than this many times
 /// [`super::RayMapSettings::max_leaf_rays`] references (65,536 at the default). Box
@@ -26,6 +27,9 @@ const BOX_SPLIT_FACTOR: usize = 1024;
 
 /// Stack-entry flag: the node's padded box lies inside the query box.
 const INSIDE: u32 = 1 << 31;
+
+/// References per parallel task of a box query's test pass.
+const TEST_CHUNK: usize = 4096;
 
 /// True when `inner` lies inside the closed box `outer`.
 fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
@@ -42,6 +46,8 @@ fn box_search<A: Access>(
 ) {
     debug_assert!(!aabb.min.is_nan() && !aabb.max.is_nan());
     scratch.begin();
+    // (leaf, first reference, end, inside the box): the work of the test pass.
+    let mut units: Vec<(u32, usize, usize, bool)> = Vec::new();
     // The flag of a node the box overlaps, or `None`.
     let entry = |map: &RayMap, i: u32| {
         let b = map.padded(&map.arena.nodes[i as usize].bounds);
@@ -72,20 +78,40 @@ fn box_search<A: Access>(
             }
             continue;
         }
-        let NodeKind::Leaf { refs, .. } = &node.kind else {
-            continue;
-        };
-        scratch.stats.rays_tested += refs.len() as u32;
-        for r in refs {
-            if (!inside && !r.seg.overlaps(aabb))
-                || scratch.seen(r.key)
-                || store.ray(r.key).is_none()
-            {
-                continue;
+        if let NodeKind::Leaf { refs, .. } = &node.kind {
+            // Test the leaf's references later, with every other reached leaf's.
+            for start in (0..refs.len()).step_by(TEST_CHUNK) {
+                units.push((i, start, (start + TEST_CHUNK).min(refs.len()), inside));
             }
-            scratch.mark(r.key);
+        }
+    }
+    // The reached leaves' references, tested in parallel chunks, gathered in traversal
+    // order (the same answer, in the same order, as testing them one leaf at a time).
+    // A reference is stale exactly when its key is among the map's deferred removals,
+    // which is cheaper to ask than the store (a cache miss per reference).
+    let map = acc.map();
+    let deferred = &map.deferred;
+    let live = |key: RayKey| deferred.is_empty() || !deferred.contains(key);
+    let hits: Vec<Vec<RayKey>> = units
+        .par_iter()
+        .map(|&(i, start, end, inside)| {
+            let NodeKind::Leaf { refs, .. } = &map.arena.nodes[i as usize].kind else {
+                return Vec::new();
+            };
+            refs[start..end]
+                .iter()
+                .filter(|r| (inside || r.seg.overlaps(aabb)) && live(r.key))
+                .map(|r| r.key)
+                .collect()
+        })
+        .collect();
+    scratch.stats.rays_tested += units.iter().map(|u| (u.2 - u.1) as u32).sum::<u32>();
+    for key in hits.into_iter().flatten() {
+        if !scratch.seen(key) {
+            debug_assert!(store.ray(key).is_some(), "the map holds a dead key");
+            scratch.mark(key);
             scratch.stats.rays_scored += 1;
-            out.push(r.key);
+            out.push(key);
         }
     }
 }

@@ -114,7 +114,7 @@ impl RemovedSet {
         self.len += 1;
     }
 
-    fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.len == 0
     }
 
@@ -126,7 +126,7 @@ impl RemovedSet {
     }
 
     #[inline]
-    fn contains(&self, k: RayKey) -> bool {
+    pub(crate) fn contains(&self, k: RayKey) -> bool {
         let s = slot(k);
         self.bits
             .get(s / 64)
