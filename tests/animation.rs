@@ -100,8 +100,9 @@ fn state_bits(s: &Scene) -> Vec<u32> {
 }
 
 /// Each example animation and the bundled scene it animates.
-const EXAMPLES: [(&str, &str); 4] = [
+const EXAMPLES: [(&str, &str); 5] = [
     ("cornell-block-slide.json", "cornell-box.gltf"),
+    ("cornell-block-lift.json", "cornell-box.gltf"),
     ("glass-sphere-caustics.json", "cornell-glass.gltf"),
     ("turning-light.json", "cornell-box.gltf"),
     ("large-room-crossing.json", "large-room.glb"),
