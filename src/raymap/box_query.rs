@@ -31,6 +31,9 @@ const INSIDE: u32 = 1 << 31;
 /// References per parallel task of a box query's test pass.
 const TEST_CHUNK: usize = 4096;
 
+/// Answers per parallel task of a box query's liveness check.
+const LIVE_CHUNK: usize = 2048;
+
 /// True when `inner` lies inside the closed box `outer`.
 fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
     inner.min.cmpge(outer.min).all() && inner.max.cmple(outer.max).all()
@@ -87,11 +90,7 @@ fn box_search<A: Access>(
     }
     // The reached leaves' references, tested in parallel chunks, gathered in traversal
     // order (the same answer, in the same order, as testing them one leaf at a time).
-    // A reference is stale exactly when its key is among the map's deferred removals,
-    // which is cheaper to ask than the store (a cache miss per reference).
     let map = acc.map();
-    let deferred = &map.deferred;
-    let live = |key: RayKey| deferred.is_empty() || !deferred.contains(key);
     let hits: Vec<Vec<RayKey>> = units
         .par_iter()
         .map(|&(i, start, end, inside)| {
@@ -100,20 +99,30 @@ fn box_search<A: Access>(
             };
             refs[start..end]
                 .iter()
-                .filter(|r| (inside || r.seg.overlaps(aabb)) && live(r.key))
+                .filter(|r| inside || r.seg.overlaps(aabb))
                 .map(|r| r.key)
                 .collect()
         })
         .collect();
     scratch.stats.rays_tested += units.iter().map(|u| (u.2 - u.1) as u32).sum::<u32>();
+    // Each ray once, then only the live ones: asking the store costs a cache miss, so it
+    // is asked once per ray (not per reference), in parallel.
+    let first = out.len();
     for key in hits.into_iter().flatten() {
         if !scratch.seen(key) {
-            debug_assert!(store.ray(key).is_some(), "the map holds a dead key");
             scratch.mark(key);
-            scratch.stats.rays_scored += 1;
             out.push(key);
         }
     }
+    let live: Vec<RayKey> = out[first..]
+        .par_iter()
+        .with_min_len(LIVE_CHUNK)
+        .copied()
+        .filter(|&k| store.ray(k).is_some())
+        .collect();
+    out.truncate(first);
+    out.extend_from_slice(&live);
+    scratch.stats.rays_scored += live.len() as u32;
 }
 
 impl RayMap {

@@ -34,6 +34,7 @@ use super::leaf_ray::LeafRay;
 use super::node::{Node, NodeKind, dir_bounds, split_box};
 use super::scratch::QueryStats;
 use super::walk::clip_slab;
+use crate::math::{Aabb, Vec3};
 use crate::paths::PathStore;
 
 /// How a traversal enters nodes: [`Lazy`] refines and stamps, [`Frozen`] only reads.
@@ -122,6 +123,38 @@ enum Plan {
     },
 }
 
+/// Memory one leaf split works in, reused from split to split.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SplitScratch {
+    /// Midpoint coordinates, for the median.
+    vals: Vec<f32>,
+    /// Per reference of the leaf being split: its interval clipped to the leaf's box.
+    clipped: Vec<Option<(f32, f32)>>,
+    /// Per reference of the leaf being split: the children it goes to (bit 0 left, 1 right).
+    sides: Vec<u8>,
+}
+
+/// A leaf's split worked out but not yet made: the plan and the two children's boxes and
+/// references.
+pub(crate) struct PreparedSplit {
+    plan: Plan,
+    boxes: (Aabb, Aabb),
+    left: Vec<LeafRay>,
+    right: Vec<LeafRay>,
+    /// Direction bounds of `left` and `right`.
+    dirs: [(Vec3, Vec3); 2],
+}
+
+/// What a leaf's split would do.
+pub(crate) enum SplitOutcome {
+    /// Split it so.
+    Split(PreparedSplit),
+    /// No split separates its references: mark it settled.
+    Settle,
+    /// Leave it (small enough, or not a leaf that may split).
+    Keep,
+}
+
 impl RayMap {
     /// True when node `i` is a leaf that the termination rules allow to split.
     #[inline]
@@ -159,17 +192,20 @@ impl RayMap {
             return false;
         };
         let mut refs = std::mem::take(refs);
-        // Keep the live rays (their segment copies are exact).
+        // Keep the live rays (their segment copies are exact); rays may have left the store
+        // without the map being told (deferred removals, or removals from the store only).
         let before = refs.len();
         refs.retain(|r| store.ray(r.key).is_some());
         self.ref_total -= before - refs.len();
         let n = refs.len();
+        let mut scratch = std::mem::take(&mut self.split);
         let plan = if n > self.settings.max_leaf_rays {
-            self.plan_split(i, &refs)
+            self.plan_split(&self.arena.nodes[idx], &refs, &mut scratch)
         } else {
             None
         };
         let Some(plan) = plan else {
+            self.split = scratch;
             let settled = n > self.settings.max_leaf_rays;
             self.arena.nodes[idx].kind = NodeKind::Leaf {
                 refs,
@@ -185,6 +221,7 @@ impl RayMap {
         };
         let extra = super::budget::bytes(2, extra_refs);
         if !self.fits(extra) && !self.make_room(store, extra, Some(self.epoch)) {
+            self.split = scratch;
             self.stats.budget_refusals += 1;
             self.arena.nodes[idx].kind = NodeKind::Leaf {
                 refs,
@@ -193,13 +230,63 @@ impl RayMap {
             };
             return false;
         }
-        self.install(i, plan, refs);
+        let prepared = self.prepare(&self.arena.nodes[idx], plan, &refs, &scratch);
+        self.split = scratch;
+        drop(refs);
+        self.commit(i, n, prepared);
         true
     }
 
-    /// Chooses the split of leaf `i` over the rays `segs`, or `None`.
-    fn plan_split(&mut self, i: u32, segs: &[LeafRay]) -> Option<Plan> {
-        let spatial = self.plan_spatial(i, segs);
+    /// What splitting leaf `i` would do, worked out without changing the map (so leaves
+    /// can be worked on in parallel); [`RayMap::apply_outcome`] then makes it so. Stale
+    /// references (rays gone from the store) are kept, and skipped by queries as ever.
+    pub(crate) fn prepare_leaf_split(&self, i: u32, scratch: &mut SplitScratch) -> SplitOutcome {
+        debug_assert!(self.deferred.is_empty());
+        if !self.wants_split(i) {
+            return SplitOutcome::Keep;
+        }
+        let node = &self.arena.nodes[i as usize];
+        let NodeKind::Leaf { refs, .. } = &node.kind else {
+            return SplitOutcome::Keep;
+        };
+        match self.plan_split(node, refs, scratch) {
+            Some(plan) => SplitOutcome::Split(self.prepare(node, plan, refs, scratch)),
+            None => SplitOutcome::Settle,
+        }
+    }
+
+    /// Makes `outcome` (from [`RayMap::prepare_leaf_split`] on leaf `i`, the map unchanged
+    /// since).
+    /// The split leaf's old reference list is handed back, for the caller to free (in
+    /// parallel with others: freeing large lists is not free).
+    pub(crate) fn apply_outcome(&mut self, i: u32, outcome: SplitOutcome) -> Option<Vec<LeafRay>> {
+        match outcome {
+            SplitOutcome::Split(split) => {
+                let refs = match &mut self.arena.nodes[i as usize].kind {
+                    NodeKind::Leaf { refs, .. } => std::mem::take(refs),
+                    _ => Vec::new(),
+                };
+                self.commit(i, refs.len(), split);
+                Some(refs)
+            }
+            SplitOutcome::Settle => {
+                if let NodeKind::Leaf { settled, .. } = &mut self.arena.nodes[i as usize].kind {
+                    *settled = true;
+                }
+                None
+            }
+            SplitOutcome::Keep => None,
+        }
+    }
+
+    /// Chooses the split of leaf `node` over the rays `segs`, or `None`.
+    fn plan_split(
+        &self,
+        node: &Node,
+        segs: &[LeafRay],
+        scratch: &mut SplitScratch,
+    ) -> Option<Plan> {
+        let spatial = self.plan_spatial(node, segs, scratch);
         let directional = if self.settings.enable_directional_splits {
             match spatial {
                 Some(Plan::Spatial { cost, .. })
@@ -217,10 +304,14 @@ impl RayMap {
     }
 
     /// The median-midpoint spatial split on the longest axis that separates, or `None`.
-    /// Leaves `split_sides` holding, per reference, which children of the returned split
+    /// Leaves `scratch.sides` holding, per reference, which children of the returned split
     /// it goes to (bit 0 left, bit 1 right).
-    fn plan_spatial(&mut self, i: u32, segs: &[LeafRay]) -> Option<Plan> {
-        let node = &self.arena.nodes[i as usize];
+    fn plan_spatial(
+        &self,
+        node: &Node,
+        segs: &[LeafRay],
+        scratch: &mut SplitScratch,
+    ) -> Option<Plan> {
         let b = node.bounds;
         let pb = self.padded(&b);
         let n = segs.len();
@@ -230,11 +321,13 @@ impl RayMap {
         // Each reference's interval clipped to the leaf's padded box, once: a child's box
         // differs from it on the split axis only, so one slab test per child gives the
         // full clip against the child's padded box bit for bit (see `walk.rs`).
-        let clipped = &mut self.split_clipped;
+        let SplitScratch {
+            vals,
+            clipped,
+            sides,
+        } = scratch;
         clipped.clear();
         clipped.extend(segs.iter().map(|r| r.seg.clip(&pb)));
-        let vals = &mut self.split_vals;
-        let sides = &mut self.split_sides;
         for axis in axes {
             let (lo, hi) = (b.min[axis], b.max[axis]);
             if hi <= lo {
@@ -291,23 +384,26 @@ impl RayMap {
         None
     }
 
-    /// Replaces leaf `i` by an interior node with two new leaf children.
-    fn install(&mut self, i: u32, plan: Plan, refs: Vec<LeafRay>) {
-        let idx = i as usize;
-        let (bounds, depth) = (self.arena.nodes[idx].bounds, self.arena.nodes[idx].depth);
-        let n = refs.len();
-        // Distribute the references.
+    /// The children of leaf `node` under `plan` (as [`RayMap::plan_split`] left `scratch`
+    /// for it): their boxes and references, the leaf itself untouched.
+    fn prepare(
+        &self,
+        node: &Node,
+        plan: Plan,
+        refs: &[LeafRay],
+        scratch: &SplitScratch,
+    ) -> PreparedSplit {
+        let bounds = node.bounds;
         let mut left: Vec<LeafRay> = Vec::new();
         let mut right: Vec<LeafRay> = Vec::new();
         let boxes = match plan {
             Plan::Spatial {
                 axis, pos, nl, nr, ..
             } => {
-                let (bl, br) = split_box(&bounds, axis, pos);
                 left.reserve_exact(nl);
                 right.reserve_exact(nr);
-                debug_assert_eq!(self.split_sides.len(), refs.len());
-                for (r, &side) in refs.iter().zip(&self.split_sides) {
+                debug_assert_eq!(scratch.sides.len(), refs.len());
+                for (r, &side) in refs.iter().zip(&scratch.sides) {
                     if side & 1 != 0 {
                         left.push(*r);
                     }
@@ -315,31 +411,54 @@ impl RayMap {
                         right.push(*r);
                     }
                 }
-                self.stats.spatial_splits += 1;
-                (bl, br)
+                split_box(&bounds, axis, pos)
             }
             Plan::Directional { axis } => {
-                for r in &refs {
+                for r in refs {
                     if r.seg.d[axis] < 0.0 {
                         left.push(*r);
                     } else {
                         right.push(*r);
                     }
                 }
-                self.stats.directional_splits += 1;
                 (bounds, bounds)
             }
         };
+        let dirs = [
+            dir_bounds(left.iter().map(|r| r.seg.d)),
+            dir_bounds(right.iter().map(|r| r.seg.d)),
+        ];
+        PreparedSplit {
+            plan,
+            boxes,
+            left,
+            right,
+            dirs,
+        }
+    }
+
+    /// Replaces leaf `i`, which held `n` references (its list may already be taken out),
+    /// by an interior node with the two leaf children of `split`.
+    fn commit(&mut self, i: u32, n: usize, split: PreparedSplit) {
+        let idx = i as usize;
+        let depth = self.arena.nodes[idx].depth;
+        let PreparedSplit {
+            plan,
+            boxes,
+            left,
+            right,
+            dirs,
+        } = split;
+        match plan {
+            Plan::Spatial { .. } => self.stats.spatial_splits += 1,
+            Plan::Directional { .. } => self.stats.directional_splits += 1,
+        }
         let added = left.len() + right.len();
         // Allocate the pair and turn the leaf into an interior node.
         let c = self.arena.alloc_pair();
         let epoch = self.epoch;
-        let make = |b, side: Vec<LeafRay>| {
-            let dirs = dir_bounds(side.iter().map(|r| r.seg.d));
-            Node::leaf(b, dirs, side, depth + 1, epoch)
-        };
-        self.arena.nodes[c as usize] = make(boxes.0, left);
-        self.arena.nodes[c as usize + 1] = make(boxes.1, right);
+        self.arena.nodes[c as usize] = Node::leaf(boxes.0, dirs[0], left, depth + 1, epoch);
+        self.arena.nodes[c as usize + 1] = Node::leaf(boxes.1, dirs[1], right, depth + 1, epoch);
         self.arena.nodes[idx].kind = match plan {
             Plan::Spatial { axis, pos, .. } => NodeKind::Spatial {
                 axis: axis as u8,
@@ -375,7 +494,7 @@ fn plan_directional(segs: &[LeafRay]) -> Option<Plan> {
 mod tests {
     use super::*;
     use crate::color::Rgb;
-    use crate::math::{Aabb, Vec3};
+    use crate::math::Aabb;
     use crate::paths::StoredRay;
     use crate::raymap::RayMapSettings;
 

@@ -44,6 +44,7 @@ mod leaf_ray;
 mod node;
 mod patch;
 mod range;
+mod refine;
 mod scratch;
 mod update;
 mod validate;
@@ -155,11 +156,8 @@ pub struct RayMap {
     epoch: u32,
     exhausted_epoch: Option<u32>,
     stats: MapStats,
-    split_vals: Vec<f32>,
-    /// Per reference of the leaf being split: its interval clipped to the leaf's box.
-    split_clipped: Vec<Option<(f32, f32)>>,
-    /// Per reference of the leaf being split: the children it goes to (bit 0 left, 1 right).
-    split_sides: Vec<u8>,
+    /// Memory of the leaf split in progress (splits made one at a time).
+    split: build::SplitScratch,
     /// Node stack reused by insert and remove walks (no allocation per ray).
     walk_stack: Vec<walk::WalkEntry>,
     /// The nodes one insert or remove walk reached (reused likewise).
@@ -202,9 +200,7 @@ impl RayMap {
             epoch: 0,
             exhausted_epoch: None,
             stats: MapStats::default(),
-            split_vals: Vec::new(),
-            split_clipped: Vec::new(),
-            split_sides: Vec::new(),
+            split: build::SplitScratch::default(),
             walk_stack: Vec::new(),
             walk_nodes: Vec::new(),
             deferred: patch::RemovedSet::default(),

@@ -237,6 +237,16 @@ impl DensityMap {
         })
     }
 
+    /// Refines a ray map, in parallel, around the points `xs` (no-op for photon maps).
+    fn refine_around(&mut self, xs: &[Vec3]) {
+        if self.is_empty() {
+            return;
+        }
+        if let Gather::Rays(map) = &mut self.gather {
+            map.refine_around(xs);
+        }
+    }
+
     /// Refines a ray map lazily around `x` (no-op for photon maps).
     fn warm(&mut self, x: Vec3, n: Vec3, metric: Metric, scratch: &mut Scratch) {
         if self.is_empty() {
@@ -374,8 +384,9 @@ impl DensityMaps {
         maps
     }
 
-    /// Refines the lazy trees where the camera looks, in tile order (sequentially: the
-    /// render then queries them read-only in parallel). Gather points are not known in
+    /// Refines the lazy trees where the camera looks: the leaves holding visible points
+    /// level by level in parallel, then the rest a kNN query there reaches, one query at a
+    /// time in tile order (the render then queries the trees read-only in parallel). Gather points are not known in
     /// advance, which is why final gathering builds its trees eagerly instead.
     pub(super) fn refine_along(
         &mut self,
@@ -388,7 +399,13 @@ impl DensityMaps {
             let points = visible_points(scene, camera, render.width, render.height, render.seed);
             // Every other pixel in each direction: the leaves a pixel's query splits serve
             // its neighbours too, so a quarter of the queries refines nearly the same tree.
-            for (_, v) in points.iter().filter(|((x, y), _)| x % 2 == 0 && y % 2 == 0) {
+            let sparse = || points.iter().filter(|((x, y), _)| x % 2 == 0 && y % 2 == 0);
+            // First the leaves holding those points, in parallel; then the queries split,
+            // one at a time, what else they reach.
+            let xs: Vec<Vec3> = sparse().map(|(_, v)| v.si.p).collect();
+            self.global.refine_around(&xs);
+            self.caustic.refine_around(&xs);
+            for (_, v) in sparse() {
                 let n = front_normal(v.si.ng, v.wo);
                 self.global.warm(v.si.p, n, metric, &mut scratch);
                 self.caustic.warm(v.si.p, n, metric, &mut scratch);

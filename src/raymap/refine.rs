@@ -1,0 +1,187 @@
+//! Refining the tree around known query points in parallel, before the queries run.
+//!
+//! A lazy query splits the leaves it enters one at a time, on one thread. When the query
+//! points are known in advance (a render's visible points), the leaves that hold them can
+//! be split level by level instead: every frontier leaf's split is worked out in parallel,
+//! read-only, and then made in frontier order, so the tree does not depend on the thread
+//! count. Queries then find most of the refinement they need done, and split lazily only
+//! what is left (leaves next to the points). Answers never depend on the tree's shape (kNN
+//! ties are broken by ray, not by traversal order), so neither do images.
+
+use rayon::prelude::*;
+
+use super::RayMap;
+use super::build::{SplitOutcome, SplitScratch};
+use crate::math::Vec3;
+
+impl RayMap {
+    /// Splits, level by level and each level in parallel, every leaf whose padded box
+    /// holds one of `points` (metres) while the split rules allow. Does nothing under a
+    /// memory budget or with deferred removals pending (lazy refinement handles both).
+    /// Returns the number of splits made.
+    pub fn refine_around(&mut self, points: &[Vec3]) -> usize {
+        if self.settings.memory_budget_bytes.is_some() || !self.deferred.is_empty() {
+            return 0;
+        }
+        let root = self.padded(&self.arena.nodes[0].bounds);
+        let inside: Vec<u32> = (0..points.len() as u32)
+            .filter(|&p| root.contains(points[p as usize]))
+            .collect();
+        if inside.is_empty() {
+            return 0;
+        }
+        self.begin_epoch();
+        let mut splits = 0;
+        // Nodes to look at, each with the points inside its padded box.
+        let mut frontier: Vec<(u32, Vec<u32>)> = vec![(0, inside)];
+        while !frontier.is_empty() {
+            let map = &*self;
+            let outcomes: Vec<SplitOutcome> = frontier
+                .par_iter()
+                .map_init(SplitScratch::default, |scratch, &(i, _)| {
+                    map.prepare_leaf_split(i, scratch)
+                })
+                .collect();
+            let mut old_lists = Vec::new();
+            for (&(i, _), outcome) in frontier.iter().zip(outcomes) {
+                if let Some(refs) = self.apply_outcome(i, outcome) {
+                    splits += 1;
+                    old_lists.push(refs);
+                }
+            }
+            old_lists.into_par_iter().for_each(drop);
+            // The next level: each interior node's points go to the children that hold
+            // them (both, on a boundary or below a directional split).
+            let map = &*self;
+            frontier = frontier
+                .par_iter()
+                .flat_map_iter(|(i, pts)| {
+                    let children = map.arena.nodes[*i as usize].children();
+                    children.into_iter().flat_map(move |c| {
+                        [c, c + 1].into_iter().filter_map(move |child| {
+                            let b = map.padded(&map.arena.nodes[child as usize].bounds);
+                            let held: Vec<u32> = pts
+                                .iter()
+                                .copied()
+                                .filter(|&p| b.contains(points[p as usize]))
+                                .collect();
+                            (!held.is_empty()).then_some((child, held))
+                        })
+                    })
+                })
+                .collect();
+        }
+        splits
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::color::Rgb;
+    use crate::math::{Aabb, Vec3};
+    use crate::paths::{PathStore, StoredRay};
+    use crate::raymap::{KnnQuery, KnnState, Metric, RayMap, RayMapSettings};
+    use crate::sampling::{CounterRng, Domain};
+
+    fn store(n: usize) -> PathStore {
+        let mut rng = CounterRng::new(Domain::Misc, 3, 0, 0);
+        let mut store = PathStore::default();
+        for _ in 0..n {
+            let o = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let d = Vec3::new(
+                rng.next_f32() - 0.5,
+                rng.next_f32() - 0.5,
+                rng.next_f32() - 0.5,
+            )
+            .normalize();
+            store.push_path(
+                0,
+                [StoredRay::new(
+                    o,
+                    d,
+                    0.05 + 0.3 * rng.next_f32(),
+                    Rgb::WHITE,
+                )],
+            );
+        }
+        store
+    }
+
+    #[test]
+    fn refining_around_points_splits_where_they_are_and_keeps_answers() {
+        let store = store(4000);
+        let root = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let settings = RayMapSettings {
+            max_leaf_rays: 16,
+            ..RayMapSettings::default()
+        };
+        let mut rng = CounterRng::new(Domain::Misc, 5, 0, 0);
+        let points: Vec<Vec3> = (0..200)
+            .map(|_| Vec3::new(rng.next_f32(), rng.next_f32(), 0.5 * rng.next_f32()))
+            .collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut map = RayMap::new(&store, root, settings);
+                let splits = map.refine_around(&points);
+                (map, splits)
+            })
+        };
+        let (mut refined, splits) = run(2);
+        refined.validate(&store).unwrap();
+        assert!(splits > 50, "{splits} splits");
+        // The same tree whatever the thread count.
+        let (other, other_splits) = run(1);
+        assert_eq!(
+            (other.node_count(), other_splits),
+            (refined.node_count(), splits)
+        );
+        assert_eq!(other.reference_count(), refined.reference_count());
+        // Every leaf holding a point is small or settled.
+        for p in &points {
+            let mut i = 0u32;
+            while let Some(c) = refined.arena.nodes[i as usize].children() {
+                i = if refined
+                    .padded(&refined.arena.nodes[c as usize].bounds)
+                    .contains(*p)
+                {
+                    c
+                } else {
+                    c + 1
+                };
+            }
+            assert!(
+                !refined.wants_split(i),
+                "leaf {i} at {p} still wants a split"
+            );
+        }
+        // Answers equal an unrefined map's.
+        let mut fresh = RayMap::new(&store, root, settings);
+        let (mut state, mut a, mut b) = (KnnState::new(), Vec::new(), Vec::new());
+        for (q, p) in points.iter().enumerate().take(40) {
+            let metric = if q % 2 == 0 {
+                Metric::Segment
+            } else {
+                Metric::Line
+            };
+            let query = KnnQuery::free(*p, metric, 12);
+            refined.knn(&store, &query, &mut state, &mut a);
+            fresh.knn(&store, &query, &mut state, &mut b);
+            assert_eq!(a, b);
+        }
+        // Nothing happens under a budget.
+        let mut budgeted = RayMap::new(
+            &store,
+            root,
+            RayMapSettings {
+                memory_budget_bytes: Some(1 << 30),
+                ..settings
+            },
+        );
+        assert_eq!(budgeted.refine_around(&points), 0);
+        assert_eq!(budgeted.node_count(), 1);
+    }
+}
