@@ -9,6 +9,7 @@ use crate::dynamic::emission::{EmissionInputs, emission_check};
 use crate::dynamic::reshoot::{Reshot, reshoot};
 use crate::dynamic::search::{brute_force, candidates, exact_test, material_test, swept_box};
 use crate::dynamic::stats::{CrossCheck, UpdateStats};
+use crate::math::Aabb;
 use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap};
@@ -26,6 +27,19 @@ const REBUILD_FRACTION: usize = 2;
 const RETRACE_NUMERATOR: usize = 3;
 /// See [`RETRACE_NUMERATOR`].
 const RETRACE_DENOMINATOR: usize = 4;
+
+/// Starts `map` afresh over `store` (one lazy root leaf over `root`). Freeing the old map,
+/// and `garbage` (the old store after a full retrace: 100,000s of allocations, 2–7 ms on
+/// the Cornell box), overlaps the new root's build.
+fn restart_map(map: &mut RayMap, store: &PathStore, root: Aabb, garbage: impl Send) {
+    let settings = *map.settings();
+    let old = std::mem::replace(map, RayMap::new(&PathStore::default(), root, settings));
+    let (fresh, ()) = rayon::join(
+        || RayMap::new(store, root, settings),
+        move || drop((old, garbage)),
+    );
+    *map = fresh;
+}
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {
@@ -229,13 +243,7 @@ pub fn update(
         if !(bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max))) {
             root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
         }
-        // Freeing the old store's 100,000s of allocations (2–7 ms on the Cornell box)
-        // overlaps the new map's root build.
-        let (fresh_map, ()) = rayon::join(
-            || RayMap::new(store, root, *map.settings()),
-            || drop(old_store),
-        );
-        *map = fresh_map;
+        restart_map(map, store, root, old_store);
         stats.map_rebuilt = true;
         stats.map_ms = ms(t);
         stats.total_ms = ms(start);
@@ -266,7 +274,7 @@ pub fn update(
         if !inside {
             root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
         }
-        *map = RayMap::new(store, root, *map.settings());
+        restart_map(map, store, root, ());
         stats.map_rebuilt = true;
     }
     stats.map_ms = ms(t);

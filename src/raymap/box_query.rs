@@ -91,29 +91,43 @@ fn box_search<A: Access>(
     // The reached leaves' references, tested in parallel chunks, gathered in traversal
     // order (the same answer, in the same order, as testing them one leaf at a time).
     let map = acc.map();
-    let hits: Vec<Vec<RayKey>> = units
+    let leaf_refs = |i: u32| match &map.arena.nodes[i as usize].kind {
+        NodeKind::Leaf { refs, .. } => refs.as_slice(),
+        _ => &[],
+    };
+    let total: usize = units.iter().map(|u| u.2 - u.1).sum();
+    let mut meets = std::mem::take(&mut scratch.meets);
+    meets.clear();
+    meets.resize(total, false);
+    let mut slices = Vec::with_capacity(units.len());
+    let mut rest = meets.as_mut_slice();
+    for u in &units {
+        let (head, tail) = rest.split_at_mut(u.2 - u.1);
+        slices.push(head);
+        rest = tail;
+    }
+    units
         .par_iter()
-        .map(|&(i, start, end, inside)| {
-            let NodeKind::Leaf { refs, .. } = &map.arena.nodes[i as usize].kind else {
-                return Vec::new();
-            };
-            refs[start..end]
-                .iter()
-                .filter(|r| inside || r.seg.overlaps(aabb))
-                .map(|r| r.key)
-                .collect()
-        })
-        .collect();
+        .zip(slices.into_par_iter())
+        .for_each(|(&(i, start, end, inside), flags)| {
+            for (flag, r) in flags.iter_mut().zip(&leaf_refs(i)[start..end]) {
+                *flag = inside || r.seg.overlaps(aabb);
+            }
+        });
     scratch.stats.rays_tested += units.iter().map(|u| (u.2 - u.1) as u32).sum::<u32>();
     // Each ray once, then only the live ones: asking the store costs a cache miss, so it
     // is asked once per ray (not per reference), in parallel.
     let first = out.len();
-    for key in hits.into_iter().flatten() {
-        if !scratch.seen(key) {
-            scratch.mark(key);
-            out.push(key);
+    let mut flags = meets.iter();
+    for &(i, start, end, _) in &units {
+        for (r, &meets) in leaf_refs(i)[start..end].iter().zip(flags.by_ref()) {
+            if meets && !scratch.seen(r.key) {
+                scratch.mark(r.key);
+                out.push(r.key);
+            }
         }
     }
+    scratch.meets = meets;
     let live: Vec<RayKey> = out[first..]
         .par_iter()
         .with_min_len(LIVE_CHUNK)
