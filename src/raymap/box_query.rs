@@ -114,7 +114,7 @@ fn box_search<A: Access>(
                 *flag = inside || r.seg.overlaps(aabb);
             }
         });
-    scratch.stats.rays_tested += units.iter().map(|u| (u.2 - u.1) as u32).sum::<u32>();
+    scratch.stats.rays_tested += total as u32;
     // Each ray once, then only the live ones: asking the store costs a cache miss, so it
     // is asked once per ray (not per reference), in parallel.
     let first = out.len();
