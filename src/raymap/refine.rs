@@ -79,7 +79,8 @@ impl RayMap {
 mod tests {
     use crate::color::Rgb;
     use crate::math::{Aabb, Vec3};
-    use crate::paths::{PathStore, StoredRay};
+    use crate::paths::{PathStore, RayKey, StoredRay};
+    use crate::raymap::node::NodeKind;
     use crate::raymap::{KnnQuery, KnnState, Metric, RayMap, RayMapSettings};
     use crate::sampling::{CounterRng, Domain};
 
@@ -133,13 +134,34 @@ mod tests {
         let (mut refined, splits) = run(2);
         refined.validate(&store).unwrap();
         assert!(splits > 50, "{splits} splits");
-        // The same tree whatever the thread count.
-        let (other, other_splits) = run(1);
-        assert_eq!(
-            (other.node_count(), other_splits),
-            (refined.node_count(), splits)
-        );
-        assert_eq!(other.reference_count(), refined.reference_count());
+        // The same tree whatever the thread count: node by node, the same kind, box and
+        // references in the same order.
+        let shape = |map: &RayMap| -> Vec<(Option<u32>, [u32; 6], Vec<RayKey>)> {
+            map.arena
+                .nodes
+                .iter()
+                .map(|n| {
+                    let b = [n.bounds.min.to_array(), n.bounds.max.to_array()]
+                        .concat()
+                        .iter()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>();
+                    let refs = match &n.kind {
+                        NodeKind::Leaf { refs, .. } => refs.iter().map(|r| r.key).collect(),
+                        _ => Vec::new(),
+                    };
+                    (n.children(), b.try_into().unwrap(), refs)
+                })
+                .collect()
+        };
+        for threads in [1, 3] {
+            let (other, other_splits) = run(threads);
+            assert_eq!(other_splits, splits, "{threads} threads");
+            assert!(
+                shape(&other) == shape(&refined),
+                "{threads} threads: trees differ"
+            );
+        }
         // Every leaf holding a point is small or settled.
         for p in &points {
             let mut i = 0u32;
