@@ -217,8 +217,9 @@ impl Engine {
         }
         let prepared = PreparedScene::new(scene);
         let store = trace_photons(&prepared, &settings.photons);
-        // The engine's own map answers box queries only, which skip stale references at
-        // no cost: let its patches defer filtering large leaves.
+        // The engine's own map answers box queries only, which ask the store about every
+        // answer anyway and so skip stale references: let its patches defer filtering
+        // large leaves.
         let map_settings = RayMapSettings {
             defer_large_leaf_removals: true,
             ..settings.ray_map

@@ -28,6 +28,14 @@ const RETRACE_NUMERATOR: usize = 3;
 /// See [`RETRACE_NUMERATOR`].
 const RETRACE_DENOMINATOR: usize = 4;
 
+/// A root box grown to hold the scene bounds `scene` (metres), or `None` when `map`'s
+/// root box holds them already (rays outside the root box are not indexed).
+fn root_box_holding(map: &RayMap, scene: Aabb) -> Option<Aabb> {
+    let root = map.bounds();
+    let holds = scene.is_empty() || (root.contains(scene.min) && root.contains(scene.max));
+    (!holds).then(|| RayMap::root_box_for(scene.union(root), map.settings().extension))
+}
+
 /// Starts `map` afresh over `store` (one lazy root leaf over `root`). Freeing the old map,
 /// and `garbage` (the old store after a full retrace: 100,000s of allocations, 2–7 ms on
 /// the Cornell box), overlaps the new root's build.
@@ -238,11 +246,7 @@ pub fn update(
         stats.retraced_all = true;
         stats.retrace_ms = ms(t);
         let t = Instant::now();
-        let bounds = prepared.scene.bounds();
-        let mut root = map.bounds();
-        if !(bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max))) {
-            root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
-        }
+        let root = root_box_holding(map, prepared.scene.bounds()).unwrap_or(map.bounds());
         restart_map(map, store, root, old_store);
         stats.map_rebuilt = true;
         stats.map_ms = ms(t);
@@ -264,16 +268,12 @@ pub fn update(
     // patch 13 ms for ≈ 88,700 rays out and in, fresh map 11 ms for 345,000) — or when the
     // scene grew out of its root box (rays outside it are not indexed).
     let t = Instant::now();
-    let bounds = prepared.scene.bounds();
-    let mut root = map.bounds();
-    let inside = bounds.is_empty() || (root.contains(bounds.min) && root.contains(bounds.max));
+    let grown = root_box_holding(map, prepared.scene.bounds());
     let churn = reshot.removed.len() + reshot.added.len();
-    if inside && churn * REBUILD_FRACTION <= store.ray_count() {
+    if grown.is_none() && churn * REBUILD_FRACTION <= store.ray_count() {
         map.patch(store, &reshot.removed, &reshot.added);
     } else {
-        if !inside {
-            root = RayMap::root_box_for(bounds.union(root), map.settings().extension);
-        }
+        let root = grown.unwrap_or(map.bounds());
         restart_map(map, store, root, ());
         stats.map_rebuilt = true;
     }

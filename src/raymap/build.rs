@@ -238,8 +238,9 @@ impl RayMap {
     }
 
     /// What splitting leaf `i` would do, worked out without changing the map (so leaves
-    /// can be worked on in parallel); [`RayMap::apply_outcome`] then makes it so. Stale
-    /// references (rays gone from the store) are kept, and skipped by queries as ever.
+    /// can be worked on in parallel); [`RayMap::apply_outcome`] then makes it so. The map
+    /// must hold no deferred removals (their counts would be lost); references to rays
+    /// removed from the store only are kept, and skipped by queries as ever.
     pub(crate) fn prepare_leaf_split(&self, i: u32, scratch: &mut SplitScratch) -> SplitOutcome {
         debug_assert!(self.deferred.is_empty());
         if !self.wants_split(i) {
@@ -256,9 +257,8 @@ impl RayMap {
     }
 
     /// Makes `outcome` (from [`RayMap::prepare_leaf_split`] on leaf `i`, the map unchanged
-    /// since).
-    /// The split leaf's old reference list is handed back, for the caller to free (in
-    /// parallel with others: freeing large lists is not free).
+    /// since). A split leaf's old reference list is handed back for the caller to free, in
+    /// parallel with others: freeing large lists is not free.
     pub(crate) fn apply_outcome(&mut self, i: u32, outcome: SplitOutcome) -> Option<Vec<LeafRay>> {
         match outcome {
             SplitOutcome::Split(split) => {

@@ -126,7 +126,7 @@ impl RemovedSet {
     }
 
     #[inline]
-    pub(crate) fn contains(&self, k: RayKey) -> bool {
+    fn contains(&self, k: RayKey) -> bool {
         let s = slot(k);
         self.bits
             .get(s / 64)
@@ -390,7 +390,7 @@ mod tests {
 
     #[test]
     fn removed_sets_hold_every_version_of_a_reused_slot() {
-        use slotmap::{Key, KeyData};
+        use slotmap::KeyData;
         let key = |slot: u64, version: u64| {
             crate::paths::RayKey::from(KeyData::from_ffi((version << 32) | slot))
         };
@@ -402,7 +402,7 @@ mod tests {
         for k in [key(3, 3), key(700, 1), key(4, 1), key(1 << 20, 1)] {
             assert!(!set.contains(k), "{k:?}");
         }
-        assert!(!set.is_empty() && !key(3, 1).is_null());
+        assert!(!set.is_empty());
         set.clear();
         assert!(set.is_empty() && !set.contains(key(3, 1)) && !set.contains(key(3, 7)));
     }

@@ -146,7 +146,8 @@ pub(super) enum Gather {
 
 /// A set of rays with the structure that gathers them.
 pub(super) struct DensityMap {
-    /// The rays (a subset store, or a copy of all the rays of which `gather` indexes some).
+    /// The rays: a subset store, or the engine's whole store (shared) of which `gather`
+    /// indexes some.
     pub(super) store: Arc<PathStore>,
     pub(super) gather: Gather,
     /// k for kNN estimates, else 0.
