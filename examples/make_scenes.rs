@@ -1042,6 +1042,40 @@ fn cornell_shelves() -> Built {
     }
 }
 
+/// The Cornell box without its blocks, with two 2 mm plates floating in it: a panel facing
+/// the camera and a plate tilted towards it. Their faces end in edges with nothing beyond
+/// them, and the plates are too thin for their side faces to fill a gather region that
+/// hangs over an edge.
+fn cornell_plates() -> Built {
+    let mut doc = Doc::default();
+    let mut roots = cornell_shell(&mut doc, false);
+    let white = doc.material(diffuse("plate_white", [0.8, 0.8, 0.8]));
+    let prim = doc.push_geometry("cube", &cube(), IndexType::Smallest, 0.99);
+    let mesh = doc.mesh("cube", &[(prim, white)]);
+    roots.push(doc.mesh_node(
+        "panel",
+        mesh,
+        Trs::at([-0.08, 0.30, -0.32]).scale3([0.20, 0.16, 0.002]),
+    ));
+    // Tilted 35° about x so that its top faces both the light and the camera.
+    roots.push(
+        doc.mesh_node(
+            "tilted_plate",
+            mesh,
+            Trs::at([0.10, 0.12, -0.22])
+                .rot(DQuat::from_rotation_x(35f64.to_radians()))
+                .scale3([0.20, 0.002, 0.16]),
+        ),
+    );
+    roots.push(cornell_camera(&mut doc));
+    Built {
+        doc,
+        name: "cornell_plates",
+        roots,
+        extensions: vec!["KHR_materials_emissive_strength"],
+    }
+}
+
 fn large_room() -> Built {
     let mut doc = Doc::default();
     let mut roots = Vec::new();
@@ -1291,10 +1325,11 @@ type SceneSpec = (&'static str, fn() -> Built, bool);
 
 fn run(dir: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let scenes: [SceneSpec; 4] = [
+    let scenes: [SceneSpec; 5] = [
         ("cornell-box.gltf", cornell_box, false),
         ("cornell-glass.gltf", cornell_glass, false),
         ("cornell-shelves.gltf", cornell_shelves, false),
+        ("cornell-plates.gltf", cornell_plates, false),
         ("large-room.glb", large_room, true),
     ];
     for (file, build, binary) in scenes {

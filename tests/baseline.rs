@@ -335,21 +335,40 @@ fn tiny_lru_cache_and_other_metrics_stay_exact() {
         ..RayCacheSettings::default()
     });
     let mut out = Vec::new();
-    for (x, n) in query_points(30, 10) {
-        // Segment metric over [0, length] (∞ for escaping rays), front side.
-        let q = KnnQuery::surface(x, n, Metric::Segment, 10);
+    for (i, (x, n)) in query_points(30, 10).into_iter().enumerate() {
+        // Segment metric over [0, length] (∞ for escaping rays), front side; every other
+        // query over the whole segment, the others over its part in front of the surface
+        // (the half-ball).
+        let half_space = i % 2 == 0;
+        let q = KnnQuery {
+            half_space,
+            ..KnnQuery::surface(x, n, Metric::Segment, 10)
+        };
         cache.knn(&s, &q, &mut out);
         let mut all: Vec<(f32, u64)> = s
             .rays()
             .filter(|(_, r)| r.dir.dot(n) < 0.0)
-            .map(|(k, r)| {
-                let t = (x - r.origin).dot(r.dir).clamp(0.0, r.length);
-                ((r.origin + r.dir * t - x).length(), id(k))
+            .filter_map(|(k, r)| {
+                let mut end = r.length;
+                if half_space {
+                    // Moving towards the surface: the front part ends at the crossing.
+                    let a = (r.origin - x).dot(n);
+                    if a < 0.0 {
+                        return None;
+                    }
+                    end = end.min(-a / r.dir.dot(n));
+                }
+                let t = (x - r.origin).dot(r.dir).clamp(0.0, end);
+                Some(((r.origin + r.dir * t - x).length(), id(k)))
             })
             .collect();
         all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let got: Vec<(f32, u64)> = out.iter().map(|nb| (nb.distance, id(nb.key))).collect();
-        assert_eq!(got, all[..10].to_vec());
+        assert_eq!(
+            got,
+            all[..10].to_vec(),
+            "query {i}, half space {half_space}"
+        );
         assert!(cache.sphere_count() <= 2);
     }
     assert!(cache.stats().evictions > 0);

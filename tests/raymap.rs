@@ -239,21 +239,50 @@ fn tangent_class(r: &Ray64, x: Vec3, n: Vec3) -> Class {
     disc_class(r, x, n, f32::INFINITY)
 }
 
-/// Whether the segment meets the half-ball of radius `rad` shifted by `off` along n.
-fn meets_half_ball(r: &Ray64, x: DVec3, n: DVec3, rad: f64, off: f64) -> bool {
+/// The ray's indexed interval clipped to the front half-space of the plane through x with
+/// normal n shifted by `off` along n (`off > 0` shrinks it, `off < 0` grows it).
+fn front_interval(r: &Ray64, x: DVec3, n: DVec3, off: f64) -> Option<(f64, f64)> {
     let a = (r.o - x).dot(n) - off;
     let b = r.d.dot(n);
     let (mut ta, mut tb) = (r.t0, r.t1);
     if b.abs() < 1e-15 {
         if a < 0.0 {
-            return false;
+            return None;
         }
     } else if b > 0.0 {
         ta = ta.max(-a / b);
     } else {
         tb = tb.min(-a / b);
     }
-    ta <= tb && r.seg_dist(x, ta, tb) <= rad
+    (ta <= tb).then_some((ta, tb))
+}
+
+/// Whether the segment meets the half-ball of radius `rad` shifted by `off` along n.
+fn meets_half_ball(r: &Ray64, x: DVec3, n: DVec3, rad: f64, off: f64) -> bool {
+    front_interval(r, x, n, off).is_some_and(|(ta, tb)| r.seg_dist(x, ta, tb) <= rad)
+}
+
+/// The segment metric measured on the front part only (`KnnQuery::half_space`).
+fn front_segment_class(r: &Ray64, x: Vec3, n: Vec3) -> Class {
+    let (x, n) = (x.as_dvec3(), n.as_dvec3());
+    let Some((ta, tb)) = front_interval(r, x, n, 0.0).or(front_interval(r, x, n, -EPS)) else {
+        return Class::Out;
+    };
+    let d = r.seg_dist(x, ta, tb);
+    let sure = front_interval(r, x, n, EPS).is_some();
+    classify(sure, true, d)
+}
+
+/// The line metric with its foot on the front part only (`KnnQuery::half_space`).
+fn front_line_class(r: &Ray64, x: Vec3, n: Vec3) -> Class {
+    let (x64, n64) = (x.as_dvec3(), n.as_dvec3());
+    let t = (x64 - r.o).dot(r.d);
+    let d = (x64 - r.at(t)).length();
+    let sure =
+        front_interval(r, x64, n64, EPS).is_some_and(|(ta, tb)| t >= ta + EPS && t <= tb - EPS);
+    let maybe =
+        front_interval(r, x64, n64, -EPS).is_some_and(|(ta, tb)| t >= ta - EPS && t <= tb + EPS);
+    classify(sure, maybe, d)
 }
 
 fn hemisphere_class(r: &Ray64, x: Vec3, n: Vec3, rad: f32) -> Class {
@@ -328,10 +357,12 @@ fn knn_oracle(map: &RayMap, store: &PathStore, q: &KnnQuery) -> HashMap<RayKey, 
     let mut out = HashMap::new();
     for (key, ray) in store.rays() {
         let Some(r) = ray64(map, ray) else { continue };
-        let c = match q.metric {
-            Metric::TangentPlane => tangent_class(&r, q.point, q.normal),
-            Metric::Segment => segment_class(&r, q.point),
-            Metric::Line => line_class(&r, q.point),
+        let c = match (q.metric, q.half_space) {
+            (Metric::TangentPlane, _) => tangent_class(&r, q.point, q.normal),
+            (Metric::Segment, false) => segment_class(&r, q.point),
+            (Metric::Segment, true) => front_segment_class(&r, q.point, q.normal),
+            (Metric::Line, false) => line_class(&r, q.point),
+            (Metric::Line, true) => front_line_class(&r, q.point, q.normal),
         };
         let c = with_front(c, r.front(q.normal), q.front_side);
         let cap = f64::from(q.max_distance);
@@ -490,6 +521,7 @@ fn random_knn_query(r: &mut CounterRng, i: usize) -> KnnQuery {
         metric,
         k,
         front_side: (i / 12).is_multiple_of(2),
+        half_space: (i / 6) % 3 == 1,
         max_distance: if i.is_multiple_of(7) {
             0.4
         } else {

@@ -6,7 +6,9 @@ use raymap::color::Rgb;
 use raymap::estimate::{Estimator, Kernel, irradiance};
 use raymap::paths::PathStore;
 use raymap::photon::{PhotonSettings, trace_photons};
-use raymap::raymap::{Domain, QueryScratch, RangeQuery, RayMap, RayMapSettings};
+use raymap::raymap::{
+    Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery, RayMap, RayMapSettings,
+};
 use raymap::render::PreparedScene;
 use raymap::scene::{Instance, Light, Material, Mesh, Scene};
 
@@ -154,5 +156,59 @@ fn extension_leaks_only_past_the_wall_thickness() {
         if extension >= 0.05 {
             assert!(floor_leak > 0.0, "extension {extension}: expected a leak");
         }
+    }
+}
+
+/// The half-ball of a surface query lies in front of the surface, so the rays that leave
+/// the partition's lit face, 1 cm behind its dark face and travelling away from it (they
+/// pass the front-side rule there), are not neighbours of a point on the dark face. A
+/// ball with the same rule would take them in.
+#[test]
+fn half_ball_neighbours_exclude_rays_behind_the_surface() {
+    let scene = two_rooms();
+    let store = trace_photons(
+        &scene,
+        &PhotonSettings {
+            photons: 20_000,
+            seed: 6,
+            ..Default::default()
+        },
+    );
+    let extension = 1e-4;
+    let mut map = RayMap::new(
+        &store,
+        RayMap::root_box_for(scene.scene.bounds(), extension),
+        RayMapSettings {
+            extension,
+            ..RayMapSettings::DEFAULT
+        },
+    );
+    let (mut state, mut found) = (KnnState::new(), Vec::new());
+    let mut neighbours = |x: Vec3, n: Vec3, half_space: bool| {
+        let q = KnnQuery {
+            half_space,
+            max_distance: 0.03,
+            ..KnnQuery::surface(x, n, Metric::Segment, 20)
+        };
+        map.knn(&store, &q, &mut state, &mut found);
+        found.len()
+    };
+    for y in [0.3, 0.5, 0.7] {
+        let dark_face = Vec3::new(HALF_WALL, y, 0.0);
+        let lit_face = Vec3::new(-HALF_WALL, y, 0.0);
+        assert_eq!(
+            neighbours(dark_face, Vec3::X, true),
+            0,
+            "dark face at y = {y}"
+        );
+        assert!(
+            neighbours(dark_face, Vec3::X, false) > 0,
+            "a ball reaches the lit face's rays at y = {y}"
+        );
+        assert_eq!(
+            neighbours(lit_face, -Vec3::X, true),
+            20,
+            "lit face at y = {y}"
+        );
     }
 }

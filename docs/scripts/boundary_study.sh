@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Reproduces the figures of docs/results.md.
-# Usage: docs/scripts/boundary_study.sh OUT_DIR [cornell|shelves|all]
+# Usage: docs/scripts/boundary_study.sh OUT_DIR [cornell|shelves|plates|all]
 # The Cornell box is compared with the independent reference in ../shared/reference; the
-# shelves scene with our path tracer at 1024 spp (rendered into OUT_DIR/shelves-ref once).
+# shelves and plates scenes with our path tracer at 1024 spp (rendered into
+# OUT_DIR/NAME-ref once).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 out=${1:?output directory}
@@ -47,15 +48,34 @@ if [ "$which" = cornell ] || [ "$which" = all ]; then
   done
 fi
 
-if [ "$which" = shelves ] || [ "$which" = all ]; then
-  scene=scenes/cornell-shelves.gltf
-  ref=$out/shelves-ref
+# Scenes compared with our path tracer at 1024 spp (rendered into OUT_DIR/NAME-ref once).
+own_reference() { # scene, name
+  local scene=$1 ref=$out/$2-ref
   mkdir -p "$ref"
   for aov in total indirect; do
-    flag=(); [ "$aov" = indirect ] && flag=(--aov indirect)
+    local flag=(); [ "$aov" = indirect ] && flag=(--aov indirect)
     [ -f "$ref/$aov.exr" ] || "$bin" render "$scene" --integrator path --width 256 --height 256 \
       --spp 1024 --seed 11 "${flag[@]}" --quiet -o "$ref/$aov.exr"
   done
   [ -f "$ref/aov.exr" ] || "$bin" render "$scene" --aov geometry --width 256 --height 256 --quiet -o "$ref/aov.exr"
-  methods "$scene" "$ref" shelves
+  methods "$scene" "$ref" "$2"
+}
+
+if [ "$which" = shelves ] || [ "$which" = all ]; then
+  own_reference scenes/cornell-shelves.gltf shelves
+fi
+
+if [ "$which" = plates ] || [ "$which" = all ]; then
+  own_reference scenes/cornell-plates.gltf plates
+  # A larger neighbourhood: less noise, more boundary bias.
+  ref=$out/plates-ref
+  for k in 200; do
+    run scenes/cornell-plates.gltf "$ref" "plates-raymap-disc-k$k" --integrator raymap --photons 200000 --k $k
+    run scenes/cornell-plates.gltf "$ref" "plates-raymap-hemisphere-k$k" --integrator raymap --domain hemisphere --photons 200000 --k $k
+    run scenes/cornell-plates.gltf "$ref" "plates-photonmap-k$k" --integrator photonmap --photons 200000 --k $k
+    run scenes/cornell-plates.gltf "$ref" "plates-photonmap-fg16-k$k" --integrator photonmap --final-gather 16 --photons 200000 --k $k
+  done
+  # Rays extended about as far as that neighbourhood's radius (≈ 2.6 cm).
+  run scenes/cornell-plates.gltf "$ref" "plates-raymap-disc-k200-ext0.03" --integrator raymap --photons 200000 --k 200 --extension 0.03
+  run scenes/cornell-plates.gltf "$ref" "plates-raymap-hemisphere-k200-ext0.03" --integrator raymap --domain hemisphere --photons 200000 --k 200 --extension 0.03
 fi

@@ -19,26 +19,26 @@ def load(name, aov):
 
 
 def row(label, name):
+    """Indirect image in detail (edge band split into silhouettes and creases), then the
+    full image's overall figures."""
+    got = [load(name, aov) for aov in ("indirect", "total")]
+    if None in got:
+        return None
+    ind, tot = (g[0]["regions"] for g in got)
     cells = [label]
-    for aov in ("indirect", "total"):
-        got = load(name, aov)
-        if got is None:
-            return None
-        c, _ = got
-        reg = c["regions"]
-        cells += [
-            f"{reg['all']['rel_mse']:.5f}",
-            f"{reg['edge']['rel_mse']:.5f}",
-            f"{reg['edge']['lum_ratio']:.3f}",
-            f"{reg['non_edge']['lum_ratio']:.3f}",
-        ]
+    for region in ("all", "edge", "silhouette", "crease"):
+        cells.append(f"{ind[region]['rel_mse']:.5f}")
+    for region in ("edge", "silhouette", "crease", "non_edge"):
+        cells.append(f"{ind[region]['lum_ratio']:.3f}")
+    cells += [f"{tot['all']['rel_mse']:.5f}", f"{tot['all']['lum_ratio']:.3f}"]
     return "| " + " | ".join(cells) + " |"
 
 
 head = (
-    "| method | indirect rel_mse | edge rel_mse | edge lum | non-edge lum "
-    "| total rel_mse | edge rel_mse | edge lum | non-edge lum |\n"
-    "|---|---|---|---|---|---|---|---|---|"
+    "| method | rel_mse | edge rel_mse | silhouette rel_mse | crease rel_mse "
+    "| edge lum | silhouette lum | crease lum | non-edge lum "
+    "| full image rel_mse | full image lum |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|"
 )
 methods = [
     ("ray map, disc", "raymap-disc"),
@@ -47,8 +47,13 @@ methods = [
     ("photon map + final gather 16", "photonmap-fg16"),
     ("ray map + final gather 16", "raymap-fg16"),
 ]
-for scene in ("cornell", "shelves"):
+for scene in ("cornell", "shelves", "plates"):
     rows = [row(label, f"{scene}-{name}") for label, name in methods]
+    rows += [row(f"{label}, k = 200", f"{scene}-{name}-k200") for label, name in methods]
+    rows.append(row("ray map, disc, k = 200, extension 3 cm", f"{scene}-raymap-disc-k200-ext0.03"))
+    rows.append(
+        row("ray map, half-ball, k = 200, extension 3 cm", f"{scene}-raymap-hemisphere-k200-ext0.03")
+    )
     rows = [r for r in rows if r]
     if rows:
         print(f"\n### {scene}\n\n{head}")

@@ -34,7 +34,7 @@
 use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, RayKey};
 use crate::raymap::geometry::{Seg, back_facing};
-use crate::raymap::knn::{Cand, tie_key};
+use crate::raymap::knn::{Cand, knn_score_seg, tie_key};
 use crate::raymap::{KnnQuery, Neighbor};
 
 /// Settings of a [`RayCache`].
@@ -343,8 +343,8 @@ impl RayCache {
 
     /// The k nearest rays to `q.point` under `q.metric` (the ray map's definitions, on the
     /// indexed segments), ascending by `(distance, key)`, into `out` (cleared);
-    /// front-side only (`d·q.normal < 0`) when `q.front_side`, none farther than
-    /// `q.max_distance` metres.
+    /// front-side only (`d·q.normal < 0`) when `q.front_side`, measured on the front part
+    /// only when `q.half_space`, none farther than `q.max_distance` metres.
     pub fn knn(&mut self, store: &PathStore, q: &KnnQuery, out: &mut Vec<Neighbor>) {
         debug_assert!(q.point.is_finite() && !q.max_distance.is_nan());
         out.clear();
@@ -379,11 +379,8 @@ impl RayCache {
                 let Some(ray) = store.ray(key) else {
                     continue;
                 };
-                if q.front_side && back_facing(ray.dir, q.normal) {
-                    continue;
-                }
                 if let Some(d) = Seg::of(ray, self.settings.extension, self.settings.clip.as_ref())
-                    .and_then(|s| s.metric_distance(q.metric, x, q.normal))
+                    .and_then(|s| knn_score_seg(&s, q))
                     && d <= q.max_distance
                 {
                     self.cands

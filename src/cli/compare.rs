@@ -81,18 +81,20 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
         None => println!("(no AOV file: edge-band metrics skipped)"),
     }
     println!(
-        "{:<9} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}",
+        "{:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}",
         "region", "pixels", "rmse", "rel_mse", "rel_rmse", "lum_c", "lum_r", "lum_ratio"
     );
     let regions = [
         ("all", Some(&c.regions.all)),
         ("edge", c.regions.edge.as_ref()),
         ("non_edge", c.regions.non_edge.as_ref()),
+        ("silhouette", c.regions.silhouette.as_ref()),
+        ("crease", c.regions.crease.as_ref()),
     ];
     for (name, m) in regions {
         let Some(m) = m else { continue };
         println!(
-            "{:<9} {:>7} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>9.4}",
+            "{:<10} {:>7} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>9.4}",
             name,
             m.pixels,
             m.rmse,

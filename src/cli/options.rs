@@ -109,8 +109,7 @@ pub struct SharedOptions {
     /// Metres each photon ray is indexed past its end point, so that ray-map queries also
     /// count plane crossings there (removes the darkening of concave corners; lets light
     /// through walls thinner than this) [default: 1 cm, or 1 % of the scene diagonal in
-    /// scenes smaller than 1 m; 1e-4 of the diagonal for the segment metric; see
-    /// docs/results.md].
+    /// scenes smaller than 1 m; see docs/results.md].
     #[arg(long)]
     pub extension: Option<f32>,
     /// No progress bar.
@@ -118,19 +117,14 @@ pub struct SharedOptions {
     pub quiet: bool,
 }
 
-/// The ray extension used when none is given, metres. For the disc and the line metric:
-/// 1 cm — the edge-band error of the reference Cornell box falls steeply up to it and
-/// slowly beyond, and walls are rarely thinner — shrunk with scenes smaller than 1 m
-/// across so it stays 1 % of their size. For the segment metric (half-ball): a rounding
-/// tolerance of 1e-4 of the scene diagonal, because an extended segment comes close to
-/// points on the front side from behind the surface and would be counted in the half-ball.
-pub fn default_extension(diagonal: f32, metric: raymap::raymap::Metric) -> f32 {
-    match metric {
-        raymap::raymap::Metric::Segment => 1e-4 * diagonal,
-        raymap::raymap::Metric::TangentPlane | raymap::raymap::Metric::Line => {
-            0.01f32.min(0.01 * diagonal)
-        }
-    }
+/// The ray extension used when none is given, metres: 1 cm, shrunk with scenes smaller
+/// than 1 m across so it stays 1 % of their size. The edge-band error of the reference
+/// Cornell box falls steeply up to it and slowly beyond, and walls are rarely thinner
+/// (docs/results.md). The same for every metric: the half-ball measures only the part of
+/// a ray in front of the surface, so a segment extended through it is not counted from
+/// behind.
+pub fn default_extension(diagonal: f32) -> f32 {
+    0.01f32.min(0.01 * diagonal)
 }
 
 impl SharedOptions {
@@ -167,7 +161,11 @@ impl SharedOptions {
     /// The ray extension in metres for a scene whose bounds have diagonal `diagonal`.
     pub fn extension(&self, diagonal: f32) -> anyhow::Result<f32> {
         match self.extension {
-            None => Ok(default_extension(diagonal, self.ray_metric()?)),
+            None => {
+                // Still reject a --metric that contradicts --domain, as every command does.
+                self.ray_metric()?;
+                Ok(default_extension(diagonal))
+            }
             Some(e) if e.is_finite() && e >= 0.0 => Ok(e),
             Some(e) => anyhow::bail!("--extension must be a finite number of metres ≥ 0, got {e}"),
         }

@@ -15,7 +15,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use super::edge::{Aov, aov_beside, dilate, edge_band, edge_pixels};
+pub use super::edge::{
+    Aov, EdgeKinds, aov_beside, dilate, edge_band, edge_kind_bands, edge_kinds, edge_pixels,
+};
 use super::{Image, ImageError, LUMINANCE_WEIGHTS, read_exr};
 
 /// compare.py's default edge-band radius, in pixels.
@@ -83,6 +85,14 @@ pub struct Regions {
     /// Pixels outside the edge band (absent without a band).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub non_edge: Option<RegionMetrics>,
+    /// The part of the edge band around silhouettes, where a surface ends with nothing
+    /// right beyond it ([`EdgeKinds::silhouette`]; absent without an AOV).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub silhouette: Option<RegionMetrics>,
+    /// The part of the edge band around creases, such as a room's concave corners
+    /// ([`EdgeKinds::crease`]; absent without an AOV).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crease: Option<RegionMetrics>,
 }
 
 /// Result of [`compare()`]: image size, count of non-finite candidate pixels and the
@@ -242,8 +252,26 @@ pub fn compare(
             all: all.metrics(),
             edge: band.map(|_| edge.metrics()),
             non_edge: band.map(|_| non_edge.metrics()),
+            silhouette: None,
+            crease: None,
         },
     })
+}
+
+/// The metrics over the pixels of `mask` only (one entry per pixel, row-major), with the
+/// conventions of [`compare()`]; the images are checked by the caller.
+fn masked_metrics(candidate: &Image, reference: &Image, mask: &[bool], eps: f64) -> RegionMetrics {
+    let mut acc = Acc::default();
+    for ((&cp, &rp), _) in candidate
+        .pixels
+        .iter()
+        .zip(&reference.pixels)
+        .zip(mask)
+        .filter(|(_, m)| **m)
+    {
+        acc.add(finite_or_zero(cp), finite_or_zero(rp), eps);
+    }
+    acc.metrics()
 }
 
 /// `meta.json` beside `reference`: `noise_estimate[<reference file stem>]`, if readable.
@@ -282,7 +310,7 @@ pub fn compare_files(
         Some(p) => Some(p.to_path_buf()),
         None => Some(aov_beside(reference)).filter(|p| p.is_file()),
     };
-    let band = match &aov_path {
+    let aov = match &aov_path {
         Some(p) => {
             let a = Aov::read(p)?;
             if (a.width, a.height) != (r.width, r.height) {
@@ -291,11 +319,17 @@ pub fn compare_files(
                     b: (r.width, r.height),
                 });
             }
-            Some(edge_band(&a, band_px))
+            Some(a)
         }
         None => None,
     };
-    let comparison = compare(&c, &r, band.as_deref(), eps)?;
+    let band = aov.as_ref().map(|a| edge_band(a, band_px));
+    let mut comparison = compare(&c, &r, band.as_deref(), eps)?;
+    if let Some(a) = &aov {
+        let kinds = edge_kind_bands(a, band_px);
+        comparison.regions.silhouette = Some(masked_metrics(&c, &r, &kinds.silhouette, eps));
+        comparison.regions.crease = Some(masked_metrics(&c, &r, &kinds.crease, eps));
+    }
     Ok(FileComparison {
         candidate: candidate.to_path_buf(),
         reference: reference.to_path_buf(),

@@ -18,6 +18,13 @@ pub const NORMAL_DEG: f64 = 15.0;
 /// fraction of their distance straddle an edge (dimensionless).
 pub const PLANE_TOL: f64 = 0.1;
 
+/// Neighbours straddling an edge whose points are farther apart than this fraction of the
+/// nearer one's hit distance sit on either side of a silhouette (one surface in front of
+/// another) rather than a crease (dimensionless). Neighbours on one surface are about a
+/// pixel's footprint apart, 0.3 % of the distance at a 40° field of view over 256 pixels,
+/// so only a surface seen within 3° of grazing comes near it.
+pub const SILHOUETTE_GAP: f64 = 0.05;
+
 /// A geometry AOV image (as `aov.exr` beside each reference): per pixel `depth` (hit
 /// distance in metres; ≤ 0 or absent for a miss), world-space position `P.X/Y/Z`
 /// (metres), shading normal `N.X/Y/Z` (unit length, shorter where averaged across a
@@ -125,6 +132,40 @@ pub fn edge_pixels(aov: &Aov) -> Vec<bool> {
 /// If `aov` was assembled by hand (bypassing [`Aov::from_channels`]) with a required
 /// channel missing or shorter than `width × height`.
 pub fn edge_pixels_with(aov: &Aov, normal_deg: f64, plane_tol: f64) -> Vec<bool> {
+    let kinds = edge_kinds_with(aov, normal_deg, plane_tol);
+    kinds
+        .silhouette
+        .iter()
+        .zip(&kinds.crease)
+        .map(|(&a, &b)| a || b)
+        .collect()
+}
+
+/// The pixels of [`edge_pixels`] split by the kind of discontinuity they touch.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EdgeKinds {
+    /// Pixels next to a silhouette: a neighbour that misses, or lies on a surface farther
+    /// than [`SILHOUETTE_GAP`] × the hit distance away — where a surface ends with nothing
+    /// right beyond it. A density estimate whose neighbourhood hangs over such an edge
+    /// darkens there.
+    pub silhouette: Vec<bool>,
+    /// Pixels next to a crease: the surface folds (its normal turns, as in a room's
+    /// corners or a box's edges) or changes shape without a gap in depth.
+    pub crease: Vec<bool>,
+}
+
+/// [`edge_pixels`] split into silhouette and crease pixels (a pixel may be both), with
+/// the default thresholds.
+pub fn edge_kinds(aov: &Aov) -> EdgeKinds {
+    edge_kinds_with(aov, NORMAL_DEG, PLANE_TOL)
+}
+
+/// [`edge_pixels_with`] split into silhouette and crease pixels (see [`EdgeKinds`]); their
+/// union is exactly [`edge_pixels_with`].
+///
+/// # Panics
+/// As [`edge_pixels_with`].
+pub fn edge_kinds_with(aov: &Aov, normal_deg: f64, plane_tol: f64) -> EdgeKinds {
     let (w, h) = (aov.width, aov.height);
     let n = w * h;
     let depth = aov.channel("depth");
@@ -147,7 +188,8 @@ pub fn edge_pixels_with(aov: &Aov, normal_deg: f64, plane_tol: f64) -> Vec<bool>
             [v[0] / d, v[1] / d, v[2] / d]
         })
         .collect();
-    let mut edge: Vec<bool> = (0..n).map(|i| hit[i] && nlen[i] < 0.98).collect();
+    let mut crease: Vec<bool> = (0..n).map(|i| hit[i] && nlen[i] < 0.98).collect();
+    let mut silhouette = vec![false; n];
     let cos_t = normal_deg.to_radians().cos();
     for (dy, dx) in [(0usize, 1isize), (1, 0), (1, 1), (1, -1)] {
         for ya in 0..h.saturating_sub(dy) {
@@ -157,27 +199,33 @@ pub fn edge_pixels_with(aov: &Aov, normal_deg: f64, plane_tol: f64) -> Vec<bool>
                     continue;
                 };
                 let (a, b) = (ya * w + xa, yb * w + xb);
-                let e = if hit[a] != hit[b] {
-                    true
+                let mark = if hit[a] != hit[b] {
+                    Some(&mut silhouette)
                 } else if hit[a] {
                     let dp = [p[b][0] - p[a][0], p[b][1] - p[a][1], p[b][2] - p[a][2]];
                     let dist = dot(dp, dp).sqrt();
                     let off = nan_max(dot(nn[a], dp).abs(), dot(nn[b], dp).abs());
-                    dot(nn[a], nn[b]) < cos_t
+                    let edge = dot(nn[a], nn[b]) < cos_t
                         || off > plane_tol * dist
                         // compare.py does this in float32 (numpy 2 casts the 1e-3 down)
-                        || shape.is_some_and(|s| (s[a] - s[b]).abs() > 1e-3_f32)
+                        || shape.is_some_and(|s| (s[a] - s[b]).abs() > 1e-3_f32);
+                    let near = f64::from(depth[a].min(depth[b]));
+                    match edge {
+                        false => None,
+                        true if dist > SILHOUETTE_GAP * near => Some(&mut silhouette),
+                        true => Some(&mut crease),
+                    }
                 } else {
-                    false
+                    None
                 };
-                if e {
-                    edge[a] = true;
-                    edge[b] = true;
+                if let Some(m) = mark {
+                    m[a] = true;
+                    m[b] = true;
                 }
             }
         }
     }
-    edge
+    EdgeKinds { silhouette, crease }
 }
 
 /// Dilates a `width × height` mask by a disc of radius `r` pixels: a pixel is set if any
@@ -214,6 +262,16 @@ pub fn dilate(mask: &[bool], width: usize, height: usize, r: usize) -> Vec<bool>
 /// `edge_band`; its default band is 3).
 pub fn edge_band(aov: &Aov, band: usize) -> Vec<bool> {
     dilate(&edge_pixels(aov), aov.width, aov.height, band)
+}
+
+/// The edge band split by kind: the silhouette and crease pixels of [`edge_kinds`], each
+/// dilated by `band` pixels. Their union is [`edge_band`].
+pub fn edge_kind_bands(aov: &Aov, band: usize) -> EdgeKinds {
+    let k = edge_kinds(aov);
+    EdgeKinds {
+        silhouette: dilate(&k.silhouette, aov.width, aov.height, band),
+        crease: dilate(&k.crease, aov.width, aov.height, band),
+    }
 }
 
 #[cfg(test)]
@@ -293,6 +351,36 @@ mod tests {
         ch.get_mut("P.Y").unwrap()[3] = 0.05; // 5 cm step over a 1 cm pixel spacing
         let e = edge_pixels(&aov(w, h, ch));
         assert_eq!(e, vec![false, false, true, true]);
+    }
+
+    #[test]
+    fn edges_split_into_silhouettes_and_creases() {
+        let (w, h) = (8, 1);
+        // Depth 1 m, pixels 1 cm apart: pixels 0–1 lie on a plate 20 cm above the floor
+        // (a silhouette), pixel 5 on a fold of the floor (a crease), pixel 7 misses.
+        let mut ch = flat(w, h);
+        for x in 0..2 {
+            ch.get_mut("P.Y").unwrap()[x] = 0.2;
+        }
+        let (s, c) = 30f32.to_radians().sin_cos();
+        ch.get_mut("N.X").unwrap()[5] = s;
+        ch.get_mut("N.Y").unwrap()[5] = c;
+        ch.get_mut("depth").unwrap()[7] = 0.0;
+        let a = aov(w, h, ch);
+        let k = edge_kinds(&a);
+        let t = true;
+        let f = false;
+        assert_eq!(k.silhouette, vec![f, t, t, f, f, f, t, t]);
+        assert_eq!(k.crease, vec![f, f, f, f, t, t, t, f]);
+        let union: Vec<bool> = k
+            .silhouette
+            .iter()
+            .zip(&k.crease)
+            .map(|(a, b)| a | b)
+            .collect();
+        assert_eq!(union, edge_pixels(&a));
+        let bands = edge_kind_bands(&a, 1);
+        assert_eq!(bands.crease, vec![f, f, f, t, t, t, t, t]);
     }
 
     #[test]

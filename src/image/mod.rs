@@ -15,7 +15,9 @@ pub mod write;
 mod write_channels;
 
 pub use compare::{Comparison, FileComparison, RegionMetrics, Regions, compare, compare_files};
-pub use edge::{Aov, aov_beside, dilate, edge_band, edge_pixels};
+pub use edge::{
+    Aov, EdgeKinds, aov_beside, dilate, edge_band, edge_kind_bands, edge_kinds, edge_pixels,
+};
 pub use error::ImageError;
 pub use error_map::error_map;
 pub use read::{Channels, read_exr, read_exr_channels};

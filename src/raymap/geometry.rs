@@ -7,7 +7,6 @@
 
 use crate::math::{Aabb, Vec3};
 use crate::paths::StoredRay;
-use crate::raymap::Metric;
 
 /// Direction components smaller than this are treated as parallel to the slab (the ray
 /// moves less than 1e-30 m per metre along that axis).
@@ -143,16 +142,18 @@ impl Seg {
         (t >= self.t0 && t <= self.t1).then(|| (self.at(t) - x).length())
     }
 
-    /// True when the segment meets the half-ball `{|p − x| ≤ r, (p − x)·n ≥ 0}`.
+    /// The part of the interval on the front side of the plane through `x` with unit
+    /// normal `n`, the closed half-space `(p − x)·n ≥ 0`; `None` when no part is. A
+    /// half-ball neighbourhood measures only this part of a ray.
+    #[inline]
     #[must_use]
-    pub fn meets_half_ball(&self, x: Vec3, n: Vec3, r: f32) -> bool {
-        // Clip the interval to the front half-space a + t·b ≥ 0.
+    pub fn front_part(&self, x: Vec3, n: Vec3) -> Option<Seg> {
         let a = dot3(self.o - x, n);
         let b = dot3(self.d, n);
         let (mut ta, mut tb) = (self.t0, self.t1);
         if b == 0.0 {
             if a < 0.0 {
-                return false;
+                return None;
             }
         } else {
             let tp = -a / b;
@@ -162,24 +163,22 @@ impl Seg {
                 tb = tb.min(tp);
             }
             if ta > tb {
-                return false;
+                return None;
             }
         }
-        // Then the closest point of the clipped part must be inside the ball.
-        let t = dot3(x - self.o, self.d).clamp(ta, tb);
-        (self.at(t) - x).length() <= r
+        Some(Seg {
+            t0: ta,
+            t1: tb,
+            ..*self
+        })
     }
 
-    /// The distance of this ray from `x` under `metric` (normal `n` for the tangent plane),
-    /// if the ray counts.
-    #[inline]
+    /// True when the segment meets the half-ball `{|p − x| ≤ r, (p − x)·n ≥ 0}`.
     #[must_use]
-    pub fn metric_distance(&self, metric: Metric, x: Vec3, n: Vec3) -> Option<f32> {
-        match metric {
-            Metric::TangentPlane => self.plane_distance(x, n),
-            Metric::Segment => Some(self.segment_distance(x)),
-            Metric::Line => self.line_distance(x),
-        }
+    pub fn meets_half_ball(&self, x: Vec3, n: Vec3, r: f32) -> bool {
+        // The closest point of the front part must be inside the ball.
+        self.front_part(x, n)
+            .is_some_and(|f| f.segment_distance(x) <= r)
     }
 }
 

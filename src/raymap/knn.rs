@@ -31,7 +31,7 @@ use std::collections::BinaryHeap;
 use slotmap::Key;
 
 use super::build::{Access, Frozen, Lazy};
-use super::geometry::{Seg, box_distance, dot3, plane_meets_box};
+use super::geometry::{Seg, box_behind, box_distance, dot3, plane_meets_box};
 use super::key_set::KeySet;
 use super::node::NodeKind;
 use super::scratch::{QueryScratch, QueryStats};
@@ -77,12 +77,21 @@ pub struct KnnQuery {
     pub k: usize,
     /// Count only rays arriving from the front, `d·normal < 0`.
     pub front_side: bool,
+    /// Measure only the part of each ray on the front side of the plane through `point`
+    /// with `normal` (the closed half-space `(p − point)·normal ≥ 0`): the neighbourhood
+    /// becomes the half-ball of [`Domain::Hemisphere`](super::Domain::Hemisphere), and a ray wholly behind the
+    /// surface, such as one leaving the far face of a thin wall, does not count. No effect
+    /// on [`Metric::TangentPlane`], whose crossing lies in the plane.
+    pub half_space: bool,
     /// Rays farther than this (metres) are never returned (`∞` for no limit).
     pub max_distance: f32,
 }
 
 impl KnnQuery {
     /// A surface query at `point` with unit `normal`, front side only, no distance limit.
+    /// Its neighbourhood is the one the surface estimators assume for each metric: the
+    /// disc for [`Metric::TangentPlane`], the half-ball for [`Metric::Segment`] (so
+    /// `half_space` is set) and the ball for [`Metric::Line`].
     #[must_use]
     pub fn surface(point: Vec3, normal: Vec3, metric: Metric, k: usize) -> Self {
         KnnQuery {
@@ -91,6 +100,7 @@ impl KnnQuery {
             metric,
             k,
             front_side: true,
+            half_space: metric == Metric::Segment,
             max_distance: f32::INFINITY,
         }
     }
@@ -108,13 +118,14 @@ impl KnnQuery {
             metric,
             k,
             front_side: false,
+            half_space: false,
             max_distance: f32::INFINITY,
         }
     }
 
     fn debug_check(&self) {
         debug_assert!(self.point.is_finite() && !self.max_distance.is_nan());
-        if self.front_side || self.metric == Metric::TangentPlane {
+        if self.front_side || self.half_space || self.metric == Metric::TangentPlane {
             debug_assert!((self.normal.length() - 1.0).abs() < 1e-3, "unit normal");
         }
     }
@@ -395,19 +406,27 @@ impl RayMap {
         if q.metric == Metric::TangentPlane && !plane_meets_box(q.point, q.normal, &b) {
             return None;
         }
+        // A measured point lies on the front side: a box wholly behind holds none.
+        if q.half_space && box_behind(q.point, q.normal, &b) {
+            return None;
+        }
         Some(box_distance(q.point, &b))
     }
 }
 
 /// The metric distance of the indexed segment `s` of a ray for `q`, if the ray counts.
 #[inline(always)]
-fn knn_score_seg(s: &Seg, q: &KnnQuery) -> Option<f32> {
+pub(crate) fn knn_score_seg(s: &Seg, q: &KnnQuery) -> Option<f32> {
     if q.front_side && dot3(s.d, q.normal) >= 0.0 {
         return None;
     }
     match q.metric {
         Metric::TangentPlane => s.plane_distance(q.point, q.normal),
+        Metric::Segment if q.half_space => {
+            Some(s.front_part(q.point, q.normal)?.segment_distance(q.point))
+        }
         Metric::Segment => Some(s.segment_distance(q.point)),
+        Metric::Line if q.half_space => s.front_part(q.point, q.normal)?.line_distance(q.point),
         Metric::Line => s.line_distance(q.point),
     }
 }
