@@ -152,6 +152,9 @@ pub struct RenderOptions {
     pub neighbourhood: Neighbourhood,
     /// Gather rays per visible point (0 = direct visualization).
     pub final_gather: u32,
+    /// Extend rays by each kNN estimate's own radius, capped by the ray map's extension
+    /// ([`DensitySettings::radius_extension`]).
+    pub radius_extension: bool,
 }
 
 /// A scene with its photon paths and ray map; see the module docs.
@@ -580,6 +583,7 @@ impl Engine {
             source: options.source,
             neighbourhood: options.neighbourhood,
             extension: self.settings.ray_map.extension,
+            radius_extension: options.radius_extension,
             final_gather: options.final_gather,
         };
         if DensityCache::serves(&density) {

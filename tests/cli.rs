@@ -405,9 +405,13 @@ fn inconsistent_density_options_are_refused() {
         let o = raymap(&all);
         assert_user_error(&o, named);
     }
-    // Both a neighbour count and a radius: a usage error.
+    // Both a neighbour count and a radius, or an extension that is neither metres nor
+    // `radius`: usage errors.
     let o = raymap(&["render", &scene, "--k", "8", "--radius", "0.1"]);
     assert_eq!(o.status.code(), Some(2));
+    let o = raymap(&["render", &scene, "--extension", "wide"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--extension"), "{}", stderr(&o));
     no_files_but(dir.path(), &[]);
 }
 
@@ -459,4 +463,39 @@ fn negative_extension_is_rejected() {
     ]);
     assert_user_error(&o, "--extension");
     no_files_but(dir.path(), &[]);
+}
+
+/// `--extension radius` renders, and extends rays by each estimate's radius: the image
+/// differs from one with the default fixed extension.
+#[test]
+fn radius_extension_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = bundled("cornell-box.gltf");
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "render",
+            &scene,
+            "--width",
+            "24",
+            "--height",
+            "24",
+            "--spp",
+            "1",
+            "--photons",
+            "20000",
+            "--k",
+            "100",
+            "--quiet",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = raymap(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    };
+    let fixed = render("fixed.exr", &[]);
+    let radius = render("radius.exr", &["--extension", "radius"]);
+    assert_ne!(fixed, radius);
 }

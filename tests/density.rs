@@ -74,30 +74,65 @@ fn furnace_for_every_estimator() {
         caustic_k: 16,
     };
     let radius = Neighbourhood::radius(0.1);
-    for (source, extension, neighbourhood, final_gather) in [
-        (DensitySource::PhotonMap, 0.0, knn, 0),
-        (DensitySource::RayMap(Metric::TangentPlane), 0.02, knn, 0),
-        (DensitySource::RayMap(Metric::Segment), 0.0, knn, 0),
-        (DensitySource::RayMap(Metric::Line), 0.2, knn, 0),
-        (DensitySource::PhotonMap, 0.0, radius, 0),
-        (DensitySource::RayMap(Metric::TangentPlane), 0.02, radius, 0),
-        (DensitySource::RayMap(Metric::Segment), 0.0, radius, 0),
-        (DensitySource::RayMap(Metric::Line), 0.3, radius, 0),
-        (DensitySource::PhotonMap, 0.0, knn, 4),
-        (DensitySource::RayMap(Metric::TangentPlane), 0.02, knn, 4),
+    for (source, extension, neighbourhood, final_gather, radius_extension) in [
+        (DensitySource::PhotonMap, 0.0, knn, 0, false),
+        (
+            DensitySource::RayMap(Metric::TangentPlane),
+            0.02,
+            knn,
+            0,
+            false,
+        ),
+        (DensitySource::RayMap(Metric::Segment), 0.0, knn, 0, false),
+        (DensitySource::RayMap(Metric::Line), 0.2, knn, 0, false),
+        (DensitySource::PhotonMap, 0.0, radius, 0, false),
+        (
+            DensitySource::RayMap(Metric::TangentPlane),
+            0.02,
+            radius,
+            0,
+            false,
+        ),
+        (
+            DensitySource::RayMap(Metric::Segment),
+            0.0,
+            radius,
+            0,
+            false,
+        ),
+        (DensitySource::RayMap(Metric::Line), 0.3, radius, 0, false),
+        (DensitySource::PhotonMap, 0.0, knn, 4, false),
+        (
+            DensitySource::RayMap(Metric::TangentPlane),
+            0.02,
+            knn,
+            4,
+            false,
+        ),
+        (
+            DensitySource::RayMap(Metric::TangentPlane),
+            0.2,
+            knn,
+            0,
+            true,
+        ),
+        (DensitySource::RayMap(Metric::Segment), 0.2, knn, 0, true),
     ] {
         let settings = DensitySettings {
             photons,
             source,
             neighbourhood,
             extension,
+            radius_extension,
             final_gather,
         };
         let mut maps = DensityMaps::build(&scene, &settings, &camera, &render);
         let img = render_density(&scene, &mut maps, &camera, &render, &|_| {});
         let mean =
             img.pixels.iter().map(|p| f64::from(p[0])).sum::<f64>() / img.pixels.len() as f64;
-        let what = format!("{source:?} {neighbourhood:?} final gather {final_gather}");
+        let what = format!(
+            "{source:?} {neighbourhood:?} final gather {final_gather} radius extension {radius_extension}"
+        );
         eprintln!("{what}: {mean:.4} (exact {exact:.4})");
         assert!(
             (mean / f64::from(exact) - 1.0).abs() < 0.03,
@@ -136,6 +171,7 @@ fn density_renders_do_not_depend_on_thread_count() {
             caustic_k: 8,
         },
         extension: 1e-3,
+        radius_extension: false,
         final_gather: 2,
     };
     let run = |threads| {
@@ -197,6 +233,7 @@ fn cornell_box_mean_luminance_within_three_percent() {
                 caustic_k: 16,
             },
             extension: 1e-4,
+            radius_extension: false,
             final_gather: 0,
         };
         let mut maps = DensityMaps::build(&scene, &settings, &camera, &render);

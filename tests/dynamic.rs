@@ -435,6 +435,7 @@ fn render_options() -> raymap::engine::RenderOptions {
         source: raymap::render::DensitySource::RayMap(Metric::Segment),
         neighbourhood: raymap::render::Neighbourhood::nearest(8),
         final_gather: 0,
+        radius_extension: false,
     }
 }
 
@@ -462,7 +463,11 @@ fn renders_from_patched_density_maps_equal_fresh_ones() {
     options.image.width = 32;
     options.image.height = 32;
     options.neighbourhood = raymap::render::Neighbourhood::nearest(12);
-    let settings = settings(6000, 6);
+    // Rays extended by each estimate's radius, up to 2 cm: the reach is measured from the
+    // ends of the patched maps' segment copies too.
+    options.radius_extension = true;
+    let mut settings = settings(6000, 6);
+    settings.ray_map.extension = 0.02;
     let mut engine = Engine::new(bundled("cornell-glass.gltf"), settings).unwrap();
     let camera = engine.scene().cameras[0].clone();
     let bits = |img: &raymap::image::Image| -> Vec<u32> {
@@ -486,6 +491,7 @@ fn renders_from_patched_density_maps_equal_fresh_ones() {
             source: options.source,
             neighbourhood: options.neighbourhood,
             extension: settings.ray_map.extension,
+            radius_extension: options.radius_extension,
             final_gather: 0,
         };
         let mut maps =

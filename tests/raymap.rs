@@ -353,6 +353,41 @@ fn range_oracle(map: &RayMap, store: &PathStore, q: &RangeQuery) -> HashMap<RayK
     out
 }
 
+/// `KnnQuery::radius_extension`: the score becomes the larger of the distance and how far
+/// past the ray's end (one extension before the indexed interval's end) the metric point
+/// lies.
+fn with_reach(c: Class, r: &Ray64, q: &KnnQuery, extension: f64) -> Class {
+    let (x, n) = (q.point.as_dvec3(), q.normal.as_dvec3());
+    let t = match q.metric {
+        Metric::TangentPlane => match plane_crossing(r, x, n) {
+            Some((t, _, _)) => t,
+            None => return c,
+        },
+        Metric::Segment | Metric::Line => {
+            let (ta, tb) = if q.half_space {
+                match front_interval(r, x, n, 0.0).or(front_interval(r, x, n, -EPS)) {
+                    Some(i) => i,
+                    None => return c,
+                }
+            } else {
+                (r.t0, r.t1)
+            };
+            let t = (x - r.o).dot(r.d);
+            if q.metric == Metric::Segment {
+                t.clamp(ta, tb)
+            } else {
+                t
+            }
+        }
+    };
+    let over = t - (r.t1 - extension);
+    match c {
+        Class::In(d) => Class::In(d.max(over)),
+        Class::Maybe(d) => Class::Maybe(d.max(over)),
+        Class::Out => Class::Out,
+    }
+}
+
 fn knn_oracle(map: &RayMap, store: &PathStore, q: &KnnQuery) -> HashMap<RayKey, Class> {
     let mut out = HashMap::new();
     for (key, ray) in store.rays() {
@@ -363,6 +398,11 @@ fn knn_oracle(map: &RayMap, store: &PathStore, q: &KnnQuery) -> HashMap<RayKey, 
             (Metric::Segment, true) => front_segment_class(&r, q.point, q.normal),
             (Metric::Line, false) => line_class(&r, q.point),
             (Metric::Line, true) => front_line_class(&r, q.point, q.normal),
+        };
+        let c = if q.radius_extension {
+            with_reach(c, &r, q, f64::from(map.settings().extension))
+        } else {
+            c
         };
         let c = with_front(c, r.front(q.normal), q.front_side);
         let cap = f64::from(q.max_distance);
@@ -522,6 +562,7 @@ fn random_knn_query(r: &mut CounterRng, i: usize) -> KnnQuery {
         k,
         front_side: (i / 12).is_multiple_of(2),
         half_space: (i / 6) % 3 == 1,
+        radius_extension: (i / 4) % 3 == 2,
         max_distance: if i.is_multiple_of(7) {
             0.4
         } else {

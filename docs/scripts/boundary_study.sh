@@ -43,7 +43,7 @@ if [ "$which" = cornell ] || [ "$which" = all ]; then
     run "$ref/scene.gltf" "$ref" "cornell-raymap-disc-$n" --integrator raymap --photons $n --k 50
   done
   # Rays indexed past their end point (the default is 1 cm here).
-  for e in 0 0.0001 0.001 0.005 0.02 0.05; do
+  for e in 0 0.0001 0.001 0.005 0.02 0.05 radius; do
     run "$ref/scene.gltf" "$ref" "cornell-raymap-ext-$e" --integrator raymap --photons 200000 --k 50 --extension $e
   done
 fi
@@ -78,4 +78,9 @@ if [ "$which" = plates ] || [ "$which" = all ]; then
   # Rays extended about as far as that neighbourhood's radius (≈ 2.6 cm).
   run scenes/cornell-plates.gltf "$ref" "plates-raymap-disc-k200-ext0.03" --integrator raymap --photons 200000 --k 200 --extension 0.03
   run scenes/cornell-plates.gltf "$ref" "plates-raymap-hemisphere-k200-ext0.03" --integrator raymap --domain hemisphere --photons 200000 --k 200 --extension 0.03
+  # Rays extended by each estimate's own radius.
+  run scenes/cornell-plates.gltf "$ref" "plates-raymap-disc-extradius" --integrator raymap --photons 200000 --k 50 --extension radius
+  for d in disc hemisphere; do
+    run scenes/cornell-plates.gltf "$ref" "plates-raymap-$d-k200-extradius" --integrator raymap --domain $d --photons 200000 --k 200 --extension radius
+  done
 fi

@@ -54,6 +54,11 @@ for scene in ("cornell", "shelves", "plates"):
     rows.append(
         row("ray map, half-ball, k = 200, extension 3 cm", f"{scene}-raymap-hemisphere-k200-ext0.03")
     )
+    rows.append(row("ray map, disc, extension by the radius", f"{scene}-raymap-disc-extradius"))
+    for label, d in (("disc", "disc"), ("half-ball", "hemisphere")):
+        rows.append(
+            row(f"ray map, {label}, k = 200, extension by the radius", f"{scene}-raymap-{d}-k200-extradius")
+        )
     rows = [r for r in rows if r]
     if rows:
         print(f"\n### {scene}\n\n{head}")
@@ -69,6 +74,7 @@ if rows:
 rows = [row(f"extension {e} m", f"cornell-raymap-ext-{e}") for e in ("0", "0.0001", "0.001", "0.005")]
 rows.append(row("extension 0.0096 m (default)", "cornell-raymap-disc"))
 rows += [row(f"extension {e} m", f"cornell-raymap-ext-{e}") for e in ("0.02", "0.05")]
+rows.append(row("extension by the radius (up to 4.8 cm)", "cornell-raymap-ext-radius"))
 rows = [r for r in rows if r]
 if rows:
     print(f"\n### extension (ray map, disc, 200k photons, k = 50)\n\n{head}")

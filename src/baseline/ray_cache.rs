@@ -380,7 +380,7 @@ impl RayCache {
                     continue;
                 };
                 if let Some(d) = Seg::of(ray, self.settings.extension, self.settings.clip.as_ref())
-                    .and_then(|s| knn_score_seg(&s, q))
+                    .and_then(|s| knn_score_seg(&s, q, self.settings.extension))
                     && d <= q.max_distance
                 {
                     self.cands

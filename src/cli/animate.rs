@@ -156,6 +156,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         },
         neighbourhood,
         final_gather: s.final_gather,
+        radius_extension: s.radius_extension(),
     };
 
     let records = s.with_pool(|| -> anyhow::Result<Vec<serde_json::Value>> {

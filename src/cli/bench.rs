@@ -207,7 +207,10 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
                 } else {
                     -v.si.ng
                 };
-                KnnQuery::surface(v.si.p, n, metric, k)
+                KnnQuery {
+                    radius_extension: s.radius_extension(),
+                    ..KnnQuery::surface(v.si.p, n, metric, k)
+                }
             })
             .collect();
 

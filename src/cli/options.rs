@@ -108,13 +108,40 @@ pub struct SharedOptions {
     pub final_gather: u32,
     /// Metres each photon ray is indexed past its end point, so that ray-map queries also
     /// count plane crossings there (removes the darkening of concave corners; lets light
-    /// through walls thinner than this) [default: 1 cm, or 1 % of the scene diagonal in
-    /// scenes smaller than 1 m; see docs/results.md].
-    #[arg(long)]
-    pub extension: Option<f32>,
+    /// through walls thinner than this), or `radius`: each estimate extends rays by its
+    /// own radius, up to 5 cm (5 % of the scene diagonal in scenes smaller than 1 m)
+    /// [default: 1 cm, or 1 % of the scene diagonal in scenes smaller than 1 m; see
+    /// docs/results.md].
+    #[arg(long, value_parser = parse_extension)]
+    pub extension: Option<ExtensionArg>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `--extension`: metres, or the estimate's own radius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ExtensionArg {
+    /// A fixed extension, metres (validated where the scene is known).
+    Metres(f32),
+    /// Each estimate's own radius, up to [`radius_extension_cap`].
+    Radius,
+}
+
+fn parse_extension(v: &str) -> Result<ExtensionArg, String> {
+    if v == "radius" {
+        return Ok(ExtensionArg::Radius);
+    }
+    v.parse::<f32>()
+        .map(ExtensionArg::Metres)
+        .map_err(|_| format!("expected metres or `radius`, got {v:?}"))
+}
+
+/// The reach of `--extension radius` with k nearest neighbours, metres: 5 cm, shrunk with
+/// scenes smaller than 1 m across so it stays 5 % of their size. Neighbourhoods wider than
+/// this are rare: the kNN radius in the bundled scenes at k = 50 is 0.5–7 cm.
+pub fn radius_extension_cap(diagonal: f32) -> f32 {
+    0.05f32.min(0.05 * diagonal)
 }
 
 /// The ray extension used when none is given, metres: 1 cm, shrunk with scenes smaller
@@ -160,15 +187,26 @@ impl SharedOptions {
 
     /// The ray extension in metres for a scene whose bounds have diagonal `diagonal`.
     pub fn extension(&self, diagonal: f32) -> anyhow::Result<f32> {
-        match self.extension {
-            None => {
-                // Still reject a --metric that contradicts --domain, as every command does.
-                self.ray_metric()?;
-                Ok(default_extension(diagonal))
+        // Still reject a --metric that contradicts --domain, as every command does.
+        self.ray_metric()?;
+        match (self.extension, self.radius) {
+            (None, _) => Ok(default_extension(diagonal)),
+            (Some(ExtensionArg::Metres(e)), _) if e.is_finite() && e >= 0.0 => Ok(e),
+            (Some(ExtensionArg::Metres(e)), _) => {
+                anyhow::bail!(
+                    "--extension must be a finite number of metres ≥ 0 or `radius`, got {e}"
+                )
             }
-            Some(e) if e.is_finite() && e >= 0.0 => Ok(e),
-            Some(e) => anyhow::bail!("--extension must be a finite number of metres ≥ 0, got {e}"),
+            // A fixed-radius estimate extends rays by that radius.
+            (Some(ExtensionArg::Radius), Some(r)) => Ok(r),
+            (Some(ExtensionArg::Radius), None) => Ok(radius_extension_cap(diagonal)),
         }
+    }
+
+    /// Whether kNN estimates extend rays by their own radius (`--extension radius` with k
+    /// nearest neighbours).
+    pub fn radius_extension(&self) -> bool {
+        self.extension == Some(ExtensionArg::Radius) && self.radius.is_none()
     }
 
     /// The photon-tracing settings these options ask for.

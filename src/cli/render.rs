@@ -164,6 +164,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
                     source,
                     neighbourhood,
                     extension,
+                    radius_extension: s.radius_extension(),
                     final_gather: s.final_gather,
                 },
                 &camera,

@@ -116,17 +116,31 @@ impl Seg {
     #[inline]
     #[must_use]
     pub fn segment_distance(&self, x: Vec3) -> f32 {
+        self.closest(x).0
+    }
+
+    /// Distance from `x` to the closest point of the segment, and that point's parameter.
+    #[inline(always)]
+    #[must_use]
+    pub fn closest(&self, x: Vec3) -> (f32, f32) {
         let t = dot3(x - self.o, self.d).clamp(self.t0, self.t1);
-        (self.at(t) - x).length()
+        ((self.at(t) - x).length(), t)
     }
 
     /// Distance from `x` to the supporting line, defined only when the foot of the
     /// perpendicular lies on the indexed interval (then it equals the segment distance).
-    #[inline]
+    #[cfg(test)]
     #[must_use]
     pub fn line_distance(&self, x: Vec3) -> Option<f32> {
+        self.line_foot(x).map(|f| f.0)
+    }
+
+    /// [`Seg::line_distance`] and the foot's parameter.
+    #[inline(always)]
+    #[must_use]
+    pub fn line_foot(&self, x: Vec3) -> Option<(f32, f32)> {
         let t = dot3(x - self.o, self.d);
-        (t >= self.t0 && t <= self.t1).then(|| (self.at(t) - x).length())
+        (t >= self.t0 && t <= self.t1).then(|| ((self.at(t) - x).length(), t))
     }
 
     /// Distance from `x` to where the ray crosses the plane through `x` with unit normal
@@ -134,12 +148,19 @@ impl Seg {
     #[inline]
     #[must_use]
     pub fn plane_distance(&self, x: Vec3, n: Vec3) -> Option<f32> {
+        self.plane_crossing(x, n).map(|c| c.0)
+    }
+
+    /// [`Seg::plane_distance`] and the crossing's parameter.
+    #[inline(always)]
+    #[must_use]
+    pub fn plane_crossing(&self, x: Vec3, n: Vec3) -> Option<(f32, f32)> {
         let dn = dot3(self.d, n);
         if dn == 0.0 {
             return None;
         }
         let t = dot3(x - self.o, n) / dn;
-        (t >= self.t0 && t <= self.t1).then(|| (self.at(t) - x).length())
+        (t >= self.t0 && t <= self.t1).then(|| ((self.at(t) - x).length(), t))
     }
 
     /// The part of the interval on the front side of the plane through `x` with unit

@@ -83,6 +83,12 @@ pub struct KnnQuery {
     /// surface, such as one leaving the far face of a thin wall, does not count. No effect
     /// on [`Metric::TangentPlane`], whose crossing lies in the plane.
     pub half_space: bool,
+    /// Extend each ray past its end by the query's own radius: a ray's score becomes the
+    /// larger of its metric distance and how far past the ray's end its metric point lies,
+    /// so the k-th score bounds both. The map's
+    /// [`extension`](super::RayMapSettings::extension) caps the reach. A ray clipped by the
+    /// map's root box counts as ending one extension before the clip.
+    pub radius_extension: bool,
     /// Rays farther than this (metres) are never returned (`∞` for no limit).
     pub max_distance: f32,
 }
@@ -101,6 +107,7 @@ impl KnnQuery {
             k,
             front_side: true,
             half_space: metric == Metric::Segment,
+            radius_extension: false,
             max_distance: f32::INFINITY,
         }
     }
@@ -119,6 +126,7 @@ impl KnnQuery {
             k,
             front_side: false,
             half_space: false,
+            radius_extension: false,
             max_distance: f32::INFINITY,
         }
     }
@@ -392,7 +400,7 @@ impl RayMap {
         if q.front_side && dot3(ray.dir, q.normal) >= 0.0 {
             return None;
         }
-        knn_score_seg(&self.seg(ray)?, q)
+        knn_score_seg(&self.seg(ray)?, q, self.settings.extension)
     }
 
     /// A lower bound of the metric over node `i`, or `None` when no counted ray can have
@@ -414,20 +422,26 @@ impl RayMap {
     }
 }
 
-/// The metric distance of the indexed segment `s` of a ray for `q`, if the ray counts.
+/// The score of the indexed segment `s` of a ray for `q` in a map whose rays are indexed
+/// `extension` metres past their ends, if the ray counts: its metric distance, or with
+/// [`KnnQuery::radius_extension`] the larger of that and how far past the ray's end the
+/// metric point lies.
 #[inline(always)]
-pub(crate) fn knn_score_seg(s: &Seg, q: &KnnQuery) -> Option<f32> {
+pub(crate) fn knn_score_seg(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f32> {
     if q.front_side && dot3(s.d, q.normal) >= 0.0 {
         return None;
     }
-    match q.metric {
-        Metric::TangentPlane => s.plane_distance(q.point, q.normal),
-        Metric::Segment if q.half_space => {
-            Some(s.front_part(q.point, q.normal)?.segment_distance(q.point))
-        }
-        Metric::Segment => Some(s.segment_distance(q.point)),
-        Metric::Line if q.half_space => s.front_part(q.point, q.normal)?.line_distance(q.point),
-        Metric::Line => s.line_distance(q.point),
+    let (d, t) = match q.metric {
+        Metric::TangentPlane => s.plane_crossing(q.point, q.normal)?,
+        Metric::Segment if q.half_space => s.front_part(q.point, q.normal)?.closest(q.point),
+        Metric::Segment => s.closest(q.point),
+        Metric::Line if q.half_space => s.front_part(q.point, q.normal)?.line_foot(q.point)?,
+        Metric::Line => s.line_foot(q.point)?,
+    };
+    if q.radius_extension {
+        Some(d.max(t - (s.t1 - extension)))
+    } else {
+        Some(d)
     }
 }
 
@@ -547,8 +561,9 @@ fn knn_pass<A: Access>(
                 // Score the copies; only a ray that beats the k-th is checked for repeats.
                 base.stats.rays_tested += refs.len() as u32;
                 let mut bound = best.bound();
+                let extension = map.settings.extension;
                 for r in refs {
-                    let Some(d) = knn_score_seg(&r.seg, q) else {
+                    let Some(d) = knn_score_seg(&r.seg, q, extension) else {
                         continue;
                     };
                     if d > bound

@@ -106,6 +106,13 @@ pub struct DensitySettings {
     /// the query plane; the front-side rule keeps the extended part from lighting the back
     /// of a thin wall.
     pub extension: f32,
+    /// With k nearest neighbours, extend rays by each estimate's own radius instead:
+    /// a ray's extension counts only as far as the k-th score, which bounds both its
+    /// distance and how far past its end it is measured ([`KnnQuery::radius_extension`]);
+    /// `extension` caps it. The bias at concave corners and the light leaking through
+    /// thin walls then shrink with the neighbourhood. (With a fixed radius, an
+    /// `extension` equal to the radius does the same.)
+    pub radius_extension: bool,
     /// Gather rays per visible point (0 = direct visualization): when positive, the
     /// indirect light at the visible point is the average over cosine-distributed gather
     /// rays of the light leaving the first diffuse point each reaches (direct light by a
@@ -156,6 +163,8 @@ pub(super) struct DensityMap {
     pub(super) radius: f32,
     /// The caustic map (else the indirect one).
     pub(super) caustic: bool,
+    /// kNN queries extend rays by their own radius ([`DensitySettings::radius_extension`]).
+    pub(super) radius_extension: bool,
 }
 
 /// Per-thread query memory.
@@ -221,6 +230,7 @@ impl DensityMap {
             k,
             radius,
             caustic,
+            radius_extension: settings.radius_extension,
         }
     }
 
@@ -258,7 +268,10 @@ impl DensityMap {
             return;
         };
         if self.k > 0 {
-            let q = KnnQuery::surface(x, n, metric, self.k);
+            let q = KnnQuery {
+                radius_extension: self.radius_extension,
+                ..KnnQuery::surface(x, n, metric, self.k)
+            };
             let state = &mut scratch.coherent[usize::from(self.caustic)];
             map.knn_coherent(&self.store, &q, state, &mut scratch.found);
         } else {
@@ -280,7 +293,10 @@ impl DensityMap {
         }
         let metric = source.metric();
         let r = if self.k > 0 {
-            let q = KnnQuery::surface(x, n, metric, self.k);
+            let q = KnnQuery {
+                radius_extension: self.radius_extension,
+                ..KnnQuery::surface(x, n, metric, self.k)
+            };
             match (&self.gather, order) {
                 (Gather::Rays(map), QueryOrder::Coherent) => map.knn_coherent_frozen(
                     &self.store,

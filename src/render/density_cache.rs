@@ -101,6 +101,7 @@ impl DensityMaps {
                 k,
                 radius,
                 caustic,
+                radius_extension: settings.radius_extension,
             }
         };
         let (global_rays, caustic_rays) = store.rays().fold((0, 0), |(g, c), (_, r)| {
