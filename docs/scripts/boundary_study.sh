@@ -83,4 +83,7 @@ if [ "$which" = plates ] || [ "$which" = all ]; then
   for d in disc hemisphere; do
     run scenes/cornell-plates.gltf "$ref" "plates-raymap-$d-k200-extradius" --integrator raymap --domain $d --photons 200000 --k 200 --extension radius
   done
+  # Wider still.
+  run scenes/cornell-plates.gltf "$ref" "plates-raymap-hemisphere-k400-extradius" --integrator raymap --domain hemisphere --photons 200000 --k 400 --extension radius
+  run scenes/cornell-plates.gltf "$ref" "plates-photonmap-k400" --integrator photonmap --photons 200000 --k 400
 fi

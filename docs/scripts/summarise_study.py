@@ -59,6 +59,10 @@ for scene in ("cornell", "shelves", "plates"):
         rows.append(
             row(f"ray map, {label}, k = 200, extension by the radius", f"{scene}-raymap-{d}-k200-extradius")
         )
+    rows.append(
+        row("ray map, half-ball, k = 400, extension by the radius", f"{scene}-raymap-hemisphere-k400-extradius")
+    )
+    rows.append(row("photon map, k = 400", f"{scene}-photonmap-k400"))
     rows = [r for r in rows if r]
     if rows:
         print(f"\n### {scene}\n\n{head}")
