@@ -19,6 +19,9 @@ pub struct PhotonPath {
 pub struct PathStore {
     paths: Vec<PhotonPath>,
     rays: SlotMap<RayKey, StoredRay>,
+    /// Rays removed over the store's life: an index built when this was `n` holds no
+    /// removed key while it is still `n`.
+    removals: u64,
 }
 
 impl PathStore {
@@ -28,6 +31,7 @@ impl PathStore {
         PathStore {
             paths: Vec::with_capacity(paths),
             rays: SlotMap::with_capacity_and_key(rays),
+            removals: 0,
         }
     }
 
@@ -92,9 +96,17 @@ impl PathStore {
         let path = &mut self.paths[i as usize];
         for k in path.rays.drain(from.min(path.rays.len())..) {
             if let Some(r) = self.rays.remove(k) {
+                self.removals += 1;
                 out.push((k, r));
             }
         }
+    }
+
+    /// Rays removed from the store so far (by [`PathStore::truncate_path`]). While it is
+    /// unchanged, every key taken from the store since is still live.
+    #[must_use]
+    pub fn removals(&self) -> u64 {
+        self.removals
     }
 
     /// Appends `rays` to path `i` (continuing its bounce numbering), returning the new keys.

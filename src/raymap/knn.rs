@@ -486,7 +486,7 @@ fn knn_search<A: Access>(
         return;
     }
     knn_pass(acc, store, q, state, out, coherent, false);
-    if out.iter().any(|nb| store.ray(nb.key).is_none()) {
+    if acc.map().may_hold_stale_keys(store) && out.iter().any(|nb| store.ray(nb.key).is_none()) {
         out.clear();
         knn_pass(acc, store, q, state, out, coherent, true);
     }
@@ -541,11 +541,11 @@ fn knn_pass<A: Access>(
             best.prune();
         }
     }
-    // Best-first traversal.
-    if let Some(lb) = acc.map().knn_bound(0, q) {
-        queue.push(Queued { lb, node: 0 });
-    }
-    while let Some(Queued { lb, node }) = queue.pop() {
+    // Best-first traversal. A child whose bound is no larger than any queued one is the
+    // node the queue would hand out next: it is taken directly, skipping a push and a pop
+    // on every level of the descent (the order, and so the work, is that of the queue).
+    let mut next = acc.map().knn_bound(0, q).map(|lb| Queued { lb, node: 0 });
+    while let Some(Queued { lb, node }) = next.take().or_else(|| queue.pop()) {
         // Before expanding, tighten a stale nth-element bound (keeps expansions minimal).
         if lb <= best.bound() && best.buf.len() > best.k {
             best.prune();
@@ -584,8 +584,23 @@ fn knn_pass<A: Access>(
                         && lb <= bound
                     {
                         prefetch_leaf(&map.arena.nodes[c as usize].kind);
-                        queue.push(Queued { lb, node: c });
+                        let child = Queued { lb, node: c };
+                        // `Queued` orders the smallest bound greatest.
+                        match next {
+                            Some(held) if child > held => {
+                                queue.push(held);
+                                next = Some(child);
+                            }
+                            Some(_) => queue.push(child),
+                            None => next = Some(child),
+                        }
                     }
+                }
+                if let Some(held) = next
+                    && queue.peek().is_some_and(|top| *top > held)
+                {
+                    queue.push(held);
+                    next = None;
                 }
             }
             NodeKind::Free => debug_assert!(false, "free node reached"),

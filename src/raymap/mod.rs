@@ -167,6 +167,9 @@ pub struct RayMap {
     deferred: patch::RemovedSet,
     /// Upper bound of the stale references those keys hold.
     deferred_refs: usize,
+    /// [`PathStore::removals`] when the map was built: while the store still reports it,
+    /// no key of the map can be stale.
+    built_at_removals: u64,
 }
 
 impl RayMap {
@@ -206,6 +209,7 @@ impl RayMap {
             walk_nodes: Vec::new(),
             deferred: patch::RemovedSet::default(),
             deferred_refs: 0,
+            built_at_removals: store.removals(),
         };
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());
@@ -279,6 +283,13 @@ impl RayMap {
             return Some((0.0, end));
         }
         clip_interval(ray.origin, ray.dir, 0.0, end, &self.bounds)
+    }
+
+    /// True when `store` may have removed rays this map still references (it has removed
+    /// some since the map was built); false means every key of the map is live.
+    #[inline]
+    pub(crate) fn may_hold_stale_keys(&self, store: &PathStore) -> bool {
+        store.removals() != self.built_at_removals
     }
 
     /// The ray as an indexed segment.
