@@ -465,37 +465,35 @@ fn negative_extension_is_rejected() {
     no_files_but(dir.path(), &[]);
 }
 
-/// `--extension radius` renders, and extends rays by each estimate's radius: the image
-/// differs from one with the default fixed extension.
+/// `--extension radius` needs density estimates to follow, and a valid radius when it
+/// follows a fixed one.
 #[test]
-fn radius_extension_renders() {
+fn radius_extension_is_checked() {
     let dir = tempfile::tempdir().unwrap();
     let scene = bundled("cornell-box.gltf");
-    let render = |name: &str, extra: &[&str]| {
-        let out = dir.path().join(name);
-        let mut args = vec![
-            "render",
-            &scene,
-            "--width",
-            "24",
-            "--height",
-            "24",
-            "--spp",
-            "1",
-            "--photons",
-            "20000",
-            "--k",
-            "100",
-            "--quiet",
-            "-o",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let o = raymap(&args);
-        assert!(o.status.success(), "{}", stderr(&o));
-        std::fs::read(out).unwrap()
-    };
-    let fixed = render("fixed.exr", &[]);
-    let radius = render("radius.exr", &["--extension", "radius"]);
-    assert_ne!(fixed, radius);
+    let out = dir.path().join("x.png");
+    let o = raymap(&[
+        "render",
+        &scene,
+        "--extension",
+        "radius",
+        "--radius=-1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "--radius");
+    let o = raymap(&[
+        "bench",
+        "update",
+        &scene,
+        "--animation",
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("animations/cornell-block-slide.json")
+            .to_string_lossy(),
+        "--extension",
+        "radius",
+        "--json",
+    ]);
+    assert_user_error(&o, "--extension radius");
+    no_files_but(dir.path(), &[]);
 }

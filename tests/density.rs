@@ -193,6 +193,62 @@ fn density_renders_do_not_depend_on_thread_count() {
     assert_eq!(bits(&run(1)), bits(&run(2)));
 }
 
+/// `radius_extension` reaches the queries: over the same maps it changes the image when
+/// rays are indexed past their ends, and changes nothing when they are not (a ray's reach
+/// past its end is then never positive).
+#[test]
+fn radius_extension_changes_only_what_the_extension_reaches() {
+    // The Cornell box: its concave corners put crossings past the rays' ends.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.gltf");
+    let rest = raymap::load::load_scene(&path, &Default::default()).unwrap();
+    let camera = rest.camera_or_default(None, 1.0).unwrap();
+    let scene = PreparedScene::new(rest);
+    let render = RenderSettings {
+        width: 16,
+        height: 16,
+        spp: 1,
+        seed: 1,
+        max_depth: 8,
+        min_scatter: 0,
+    };
+    let image = |metric, extension, radius_extension| {
+        let settings = DensitySettings {
+            photons: PhotonSettings {
+                photons: 20_000,
+                seed: 1,
+                max_depth: 5,
+                rr_depth: 2,
+            },
+            source: DensitySource::RayMap(metric),
+            neighbourhood: Neighbourhood::Nearest {
+                k: 64,
+                caustic_k: 8,
+            },
+            extension,
+            radius_extension,
+            final_gather: 0,
+        };
+        let mut maps = DensityMaps::build(&scene, &settings, &camera, &render);
+        let img = render_density(&scene, &mut maps, &camera, &render, &|_| {});
+        img.pixels
+            .iter()
+            .flat_map(|p| p.map(f32::to_bits))
+            .collect::<Vec<_>>()
+    };
+    for metric in [Metric::TangentPlane, Metric::Segment] {
+        assert_ne!(
+            image(metric, 0.05, false),
+            image(metric, 0.05, true),
+            "{metric:?}"
+        );
+        assert_eq!(
+            image(metric, 0.0, false),
+            image(metric, 0.0, true),
+            "{metric:?}"
+        );
+    }
+}
+
 /// The reference Cornell box (`../shared/reference`, skipped when absent): the ray-map
 /// renders (disc and half-ball estimators) and the photon-map render land within 3 % of
 /// the reference's mean luminance.

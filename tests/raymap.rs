@@ -287,7 +287,11 @@ fn front_line_class(r: &Ray64, x: Vec3, n: Vec3) -> Class {
 
 fn hemisphere_class(r: &Ray64, x: Vec3, n: Vec3, rad: f32) -> Class {
     let (x, n, rad) = (x.as_dvec3(), n.as_dvec3(), f64::from(rad));
-    let d = r.seg_dist(x, r.t0, r.t1);
+    // The distance is measured over the part in front of the plane.
+    let Some((ta, tb)) = front_interval(r, x, n, 0.0).or(front_interval(r, x, n, -EPS)) else {
+        return Class::Out;
+    };
+    let d = r.seg_dist(x, ta, tb);
     let sure = meets_half_ball(r, x, n, rad - EPS, EPS);
     let maybe = meets_half_ball(r, x, n, rad + EPS, -EPS);
     classify(sure, maybe, d)
@@ -353,37 +357,47 @@ fn range_oracle(map: &RayMap, store: &PathStore, q: &RangeQuery) -> HashMap<RayK
     out
 }
 
-/// `KnnQuery::radius_extension`: the score becomes the larger of the distance and how far
-/// past the ray's end (one extension before the indexed interval's end) the metric point
-/// lies.
+/// `KnnQuery::radius_extension`: the smallest r such that the ray extended by r past its
+/// end (one extension before the indexed interval's end) lies within r. For a point
+/// metric (the crossing, the line's foot) that is the larger of its distance and its reach
+/// past the end; for the segment, min over τ of max(|p(τ) − x|, τ − end) — convex in τ,
+/// found here by ternary search.
 fn with_reach(c: Class, r: &Ray64, q: &KnnQuery, extension: f64) -> Class {
     let (x, n) = (q.point.as_dvec3(), q.normal.as_dvec3());
-    let t = match q.metric {
-        Metric::TangentPlane => match plane_crossing(r, x, n) {
-            Some((t, _, _)) => t,
-            None => return c,
-        },
-        Metric::Segment | Metric::Line => {
-            let (ta, tb) = if q.half_space {
-                match front_interval(r, x, n, 0.0).or(front_interval(r, x, n, -EPS)) {
-                    Some(i) => i,
-                    None => return c,
+    let end = r.t1 - extension;
+    let score = |d: f64| -> f64 {
+        match q.metric {
+            Metric::TangentPlane => match plane_crossing(r, x, n) {
+                Some((t, _, _)) => d.max(t - end),
+                None => d,
+            },
+            Metric::Line => d.max((x - r.o).dot(r.d) - end),
+            Metric::Segment => {
+                let (ta, tb) = if q.half_space {
+                    match front_interval(r, x, n, 0.0).or(front_interval(r, x, n, -EPS)) {
+                        Some(i) => i,
+                        None => return d,
+                    }
+                } else {
+                    (r.t0, r.t1)
+                };
+                let f = |t: f64| (r.at(t) - x).length().max(t - end);
+                let (mut lo, mut hi) = (ta, tb);
+                for _ in 0..200 {
+                    let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                    if f(m1) <= f(m2) {
+                        hi = m2;
+                    } else {
+                        lo = m1;
+                    }
                 }
-            } else {
-                (r.t0, r.t1)
-            };
-            let t = (x - r.o).dot(r.d);
-            if q.metric == Metric::Segment {
-                t.clamp(ta, tb)
-            } else {
-                t
+                f(0.5 * (lo + hi))
             }
         }
     };
-    let over = t - (r.t1 - extension);
     match c {
-        Class::In(d) => Class::In(d.max(over)),
-        Class::Maybe(d) => Class::Maybe(d.max(over)),
+        Class::In(d) => Class::In(score(d)),
+        Class::Maybe(d) => Class::Maybe(score(d)),
         Class::Out => Class::Out,
     }
 }

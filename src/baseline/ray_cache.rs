@@ -344,7 +344,9 @@ impl RayCache {
     /// The k nearest rays to `q.point` under `q.metric` (the ray map's definitions, on the
     /// indexed segments), ascending by `(distance, key)`, into `out` (cleared);
     /// front-side only (`d·q.normal < 0`) when `q.front_side`, measured on the front part
-    /// only when `q.half_space`, none farther than `q.max_distance` metres.
+    /// only when `q.half_space`, with rays extended by their score when
+    /// `q.radius_extension` (up to the cache's extension), none farther than
+    /// `q.max_distance` metres.
     pub fn knn(&mut self, store: &PathStore, q: &KnnQuery, out: &mut Vec<Neighbor>) {
         debug_assert!(q.point.is_finite() && !q.max_distance.is_nan());
         out.clear();

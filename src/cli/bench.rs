@@ -17,7 +17,7 @@ use raymap::raymap::{KnnQuery, Neighbor, RayMap, RayMapSettings};
 use raymap::render::{PreparedScene, visible_points};
 
 use super::frames::{Timeline, parse_frame_range, pose_engine};
-use super::options::SharedOptions;
+use super::options::{ExtensionArg, SharedOptions};
 use super::progress;
 
 /// `raymap bench …`: measurements printed as JSON.
@@ -371,6 +371,11 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             "bench update needs at least two frames (the first initialises), got {}..{}",
             timeline.frames.start,
             timeline.frames.end
+        );
+    }
+    if s.extension == Some(ExtensionArg::Radius) {
+        anyhow::bail!(
+            "--extension radius follows density estimates, and bench update makes none: give the extension in metres"
         );
     }
     let extension = s.extension(rest.bounds().diagonal())?;

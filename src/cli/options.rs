@@ -138,8 +138,10 @@ fn parse_extension(v: &str) -> Result<ExtensionArg, String> {
 }
 
 /// The reach of `--extension radius` with k nearest neighbours, metres: 5 cm, shrunk with
-/// scenes smaller than 1 m across so it stays 5 % of their size. Neighbourhoods wider than
-/// this are rare: the kNN radius in the bundled scenes at k = 50 is 0.5–7 cm.
+/// scenes smaller than 1 m across so it stays 5 % of their size. It covers the radius at
+/// k = 50 to 200 in the Cornell boxes (about 1–2 cm at 200,000 paths); wider
+/// neighbourhoods, such as the large room's (7–10 cm at k = 50), reach rays only this far
+/// past their ends, as a fixed extension of 5 cm would.
 pub fn radius_extension_cap(diagonal: f32) -> f32 {
     0.05f32.min(0.05 * diagonal)
 }
@@ -197,8 +199,12 @@ impl SharedOptions {
                     "--extension must be a finite number of metres ≥ 0 or `radius`, got {e}"
                 )
             }
-            // A fixed-radius estimate extends rays by that radius.
-            (Some(ExtensionArg::Radius), Some(r)) => Ok(r),
+            // A fixed-radius estimate extends rays by that radius (the caustic estimate,
+            // of half the radius, by the same).
+            (Some(ExtensionArg::Radius), Some(r)) if r.is_finite() && r > 0.0 => Ok(r),
+            (Some(ExtensionArg::Radius), Some(r)) => {
+                anyhow::bail!("--radius must be a finite number of metres > 0, got {r}")
+            }
             (Some(ExtensionArg::Radius), None) => Ok(radius_extension_cap(diagonal)),
         }
     }

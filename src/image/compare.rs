@@ -362,6 +362,19 @@ mod tests {
     }
 
     #[test]
+    fn masked_metrics_equal_the_band_of_compare() {
+        let c = img(vec![[1.0, 0.5, 0.2], [0.0, 0.3, 0.0], [2.0, 2.0, 1.0]], 3);
+        let r = img(vec![[0.5, 0.5, 0.5], [2.0, 2.0, 2.0], [1.0, 1.0, 1.0]], 3);
+        let mask = [true, false, true];
+        let cmp = compare(&c, &r, Some(&mask), 0.01).unwrap();
+        assert_eq!(
+            masked_metrics(&c, &r, &mask, 0.01),
+            cmp.regions.edge.unwrap()
+        );
+        assert_eq!(masked_metrics(&c, &r, &[false; 3], 0.01).pixels, 0);
+    }
+
+    #[test]
     fn hand_computed_metrics() {
         let c = img(vec![[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]], 2);
         let r = img(vec![[0.0, 0.0, 0.0], [2.0, 2.0, 2.0]], 2);

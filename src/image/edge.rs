@@ -161,7 +161,9 @@ pub fn edge_kinds(aov: &Aov) -> EdgeKinds {
 }
 
 /// [`edge_pixels_with`] split into silhouette and crease pixels (see [`EdgeKinds`]); their
-/// union is exactly [`edge_pixels_with`].
+/// union is exactly [`edge_pixels_with`]. A pixel whose normal was averaged across an
+/// edge (shorter than 0.98) is a silhouette pixel when a neighbour pair marks it so, else a
+/// crease pixel.
 ///
 /// # Panics
 /// As [`edge_pixels_with`].
@@ -188,7 +190,9 @@ pub fn edge_kinds_with(aov: &Aov, normal_deg: f64, plane_tol: f64) -> EdgeKinds 
             [v[0] / d, v[1] / d, v[2] / d]
         })
         .collect();
-    let mut crease: Vec<bool> = (0..n).map(|i| hit[i] && nlen[i] < 0.98).collect();
+    // A normal averaged across an edge: the pixel straddles one (of either kind).
+    let short: Vec<bool> = (0..n).map(|i| hit[i] && nlen[i] < 0.98).collect();
+    let mut crease = vec![false; n];
     let mut silhouette = vec![false; n];
     let cos_t = normal_deg.to_radians().cos();
     for (dy, dx) in [(0usize, 1isize), (1, 0), (1, 1), (1, -1)] {
@@ -224,6 +228,10 @@ pub fn edge_kinds_with(aov: &Aov, normal_deg: f64, plane_tol: f64) -> EdgeKinds 
                 }
             }
         }
+    }
+    // A straddling pixel next to a silhouette belongs to it; otherwise to a crease.
+    for i in 0..n {
+        crease[i] |= short[i] && !silhouette[i];
     }
     EdgeKinds { silhouette, crease }
 }
@@ -379,6 +387,12 @@ mod tests {
             .map(|(a, b)| a | b)
             .collect();
         assert_eq!(union, edge_pixels(&a));
+        // A normal averaged across the plate's outline stays a silhouette pixel.
+        let mut ch = a.channels.clone();
+        ch.get_mut("N.Y").unwrap()[1] = 0.5;
+        let kb = edge_kinds(&aov(w, h, ch));
+        assert_eq!(kb.silhouette, k.silhouette);
+        assert_eq!(kb.crease, k.crease);
         let bands = edge_kind_bands(&a, 1);
         assert_eq!(bands.crease, vec![f, f, f, t, t, t, t, t]);
     }

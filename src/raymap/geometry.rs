@@ -195,6 +195,7 @@ impl Seg {
     }
 
     /// True when the segment meets the half-ball `{|p − x| ≤ r, (p − x)·n ≥ 0}`.
+    #[cfg(test)]
     #[must_use]
     pub fn meets_half_ball(&self, x: Vec3, n: Vec3, r: f32) -> bool {
         // The closest point of the front part must be inside the ball.

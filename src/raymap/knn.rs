@@ -18,6 +18,12 @@
 //! [`Metric::Line`] counts only rays whose foot lies on the indexed interval; those rays
 //! have line distance = segment distance, and the bound is exact again.
 //!
+//! With [`KnnQuery::half_space`] the metric point lies in front of the query plane (up to
+//! rounding, which the box padding covers), so a node wholly behind it is skipped. With
+//! [`KnnQuery::radius_extension`] a score is never below the distance from `x` to a point
+//! of the indexed segment (the metric point, or one before it), so the box bound stays a
+//! lower bound.
+//!
 //! # Candidate sets
 //! [`CandidateSet::Heap`] keeps a max-heap of at most k; [`CandidateSet::NthElement`] appends
 //! to a buffer of at most 2k and, when full, selects the k best with
@@ -68,8 +74,8 @@ pub enum CandidateSet {
 pub struct KnnQuery {
     /// The query point.
     pub point: Vec3,
-    /// Unit surface normal: the plane of [`Metric::TangentPlane`] and the front-side rule;
-    /// ignored otherwise.
+    /// Unit surface normal: the plane of [`Metric::TangentPlane`], of the front-side rule
+    /// and of `half_space`; ignored when none of them applies.
     pub normal: Vec3,
     /// The ranking metric.
     pub metric: Metric,
@@ -424,24 +430,51 @@ impl RayMap {
 
 /// The score of the indexed segment `s` of a ray for `q` in a map whose rays are indexed
 /// `extension` metres past their ends, if the ray counts: its metric distance, or with
-/// [`KnnQuery::radius_extension`] the larger of that and how far past the ray's end the
-/// metric point lies.
+/// [`KnnQuery::radius_extension`] the smallest `r` such that the ray, extended by `r`
+/// past its end, lies within `r` under the metric. Never below the distance from
+/// `q.point` to some point of `s`, so node bounds stay valid.
 #[inline(always)]
 pub(crate) fn knn_score_seg(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f32> {
     if q.front_side && dot3(s.d, q.normal) >= 0.0 {
         return None;
     }
-    let (d, t) = match q.metric {
-        Metric::TangentPlane => s.plane_crossing(q.point, q.normal)?,
-        Metric::Segment if q.half_space => s.front_part(q.point, q.normal)?.closest(q.point),
-        Metric::Segment => s.closest(q.point),
-        Metric::Line if q.half_space => s.front_part(q.point, q.normal)?.line_foot(q.point)?,
-        Metric::Line => s.line_foot(q.point)?,
-    };
-    if q.radius_extension {
-        Some(d.max(t - (s.t1 - extension)))
-    } else {
-        Some(d)
+    let x = q.point;
+    // The ray's end, one extension before the indexed end.
+    let end = s.t1 - extension;
+    match q.metric {
+        // The crossing (or the line's foot) is one point: it is reached once the
+        // extension covers it.
+        Metric::TangentPlane | Metric::Line => {
+            let (d, t) = match q.metric {
+                Metric::TangentPlane => s.plane_crossing(x, q.normal)?,
+                _ if q.half_space => s.front_part(x, q.normal)?.line_foot(x)?,
+                _ => s.line_foot(x)?,
+            };
+            Some(if q.radius_extension {
+                d.max(t - end)
+            } else {
+                d
+            })
+        }
+        Metric::Segment => {
+            let f = if q.half_space {
+                s.front_part(x, q.normal)?
+            } else {
+                *s
+            };
+            let (d, t) = f.closest(x);
+            if !q.radius_extension || t - end <= d {
+                return Some(d);
+            }
+            // The closest point lies farther past the end than from `x`: the best point
+            // within reach sits before it, where its distance from `x` equals its reach
+            // past the end, `(h² + u²) / 2u` for a ray whose foot lies `u` past the end
+            // and `h` from `x` — or at the front part's start, if that comes later.
+            let foot = dot3(x - s.o, s.d);
+            let u = foot - end;
+            let perp = s.at(foot) - x;
+            Some(((dot3(perp, perp) + u * u) / (2.0 * u)).max(f.t0 - end))
+        }
     }
 }
 

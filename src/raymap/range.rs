@@ -28,7 +28,8 @@ pub enum Domain {
         r: f32,
     },
     /// The half-ball `{|p − x| ≤ r, (p − x)·n ≥ 0}`: rays whose indexed segment meets it.
-    /// Result distance: the segment distance from `x` (over the whole indexed segment).
+    /// Result distance: from `x` to the part of the segment in front of the plane, as the
+    /// half-ball kNN query (`KnnQuery::half_space`) measures it.
     Hemisphere {
         /// Centre.
         x: Vec3,
@@ -165,7 +166,10 @@ fn range_score_seg(s: &Seg, q: &RangeQuery) -> Option<f32> {
     }
     match q.domain {
         Domain::Disc { x, n, r } => s.plane_distance(x, n).filter(|&d| d <= r),
-        Domain::Hemisphere { x, n, r } => s.meets_half_ball(x, n, r).then(|| s.segment_distance(x)),
+        Domain::Hemisphere { x, n, r } => s
+            .front_part(x, n)
+            .map(|f| f.segment_distance(x))
+            .filter(|&d| d <= r),
         Domain::Sphere { x, r } => Some(s.segment_distance(x)).filter(|&d| d <= r),
         Domain::Box { aabb } => s.overlaps(&aabb).then_some(0.0),
     }
