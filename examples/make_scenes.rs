@@ -1018,28 +1018,42 @@ fn cornell_glass() -> Built {
     }
 }
 
-/// The Cornell box without its blocks, with two thin floating shelves and a floating cube:
-/// surfaces that end in mid-air, whose convex edges have nothing beyond them.
-fn cornell_shelves() -> Built {
+/// The Cornell box without its blocks, with `nodes` (name, transform) instancing one unit
+/// cube mesh of a diffuse 0.8 grey material `material`.
+fn cornell_with_cubes(name: &'static str, material: &str, nodes: Vec<(&str, Trs)>) -> Built {
     let mut doc = Doc::default();
     let mut roots = cornell_shell(&mut doc, false);
-    let white = doc.material(diffuse("shelf_white", [0.8, 0.8, 0.8]));
+    let white = doc.material(diffuse(material, [0.8, 0.8, 0.8]));
     let prim = doc.push_geometry("cube", &cube(), IndexType::Smallest, 0.99);
     let mesh = doc.mesh("cube", &[(prim, white)]);
-    for (name, t, s) in [
-        ("low_shelf", [-0.07, 0.09, -0.28], [0.26, 0.012, 0.20]),
-        ("high_shelf", [0.10, 0.43, -0.25], [0.18, 0.012, 0.14]),
-        ("floating_cube", [0.12, 0.16, -0.18], [0.09, 0.09, 0.09]),
-    ] {
-        roots.push(doc.mesh_node(name, mesh, Trs::at(t).scale3(s)));
+    for (node, trs) in nodes {
+        roots.push(doc.mesh_node(node, mesh, trs));
     }
     roots.push(cornell_camera(&mut doc));
     Built {
         doc,
-        name: "cornell_shelves",
+        name,
         roots,
         extensions: vec!["KHR_materials_emissive_strength"],
     }
+}
+
+/// The Cornell box without its blocks, with two thin floating shelves and a floating cube:
+/// surfaces that end in mid-air, whose convex edges have nothing beyond them.
+fn cornell_shelves() -> Built {
+    let nodes = [
+        ("low_shelf", [-0.07, 0.09, -0.28], [0.26, 0.012, 0.20]),
+        ("high_shelf", [0.10, 0.43, -0.25], [0.18, 0.012, 0.14]),
+        ("floating_cube", [0.12, 0.16, -0.18], [0.09, 0.09, 0.09]),
+    ];
+    cornell_with_cubes(
+        "cornell_shelves",
+        "shelf_white",
+        nodes
+            .into_iter()
+            .map(|(n, t, s)| (n, Trs::at(t).scale3(s)))
+            .collect(),
+    )
 }
 
 /// The Cornell box without its blocks, with two 2 mm plates floating in it: a panel facing
@@ -1047,33 +1061,23 @@ fn cornell_shelves() -> Built {
 /// them, and the plates are too thin for their side faces to fill a gather region that
 /// hangs over an edge.
 fn cornell_plates() -> Built {
-    let mut doc = Doc::default();
-    let mut roots = cornell_shell(&mut doc, false);
-    let white = doc.material(diffuse("plate_white", [0.8, 0.8, 0.8]));
-    let prim = doc.push_geometry("cube", &cube(), IndexType::Smallest, 0.99);
-    let mesh = doc.mesh("cube", &[(prim, white)]);
-    roots.push(doc.mesh_node(
-        "panel",
-        mesh,
-        Trs::at([-0.08, 0.30, -0.32]).scale3([0.20, 0.16, 0.002]),
-    ));
-    // Tilted 35° about x so that its top faces both the light and the camera.
-    roots.push(
-        doc.mesh_node(
-            "tilted_plate",
-            mesh,
-            Trs::at([0.10, 0.12, -0.22])
-                .rot(DQuat::from_rotation_x(35f64.to_radians()))
-                .scale3([0.20, 0.002, 0.16]),
-        ),
-    );
-    roots.push(cornell_camera(&mut doc));
-    Built {
-        doc,
-        name: "cornell_plates",
-        roots,
-        extensions: vec!["KHR_materials_emissive_strength"],
-    }
+    cornell_with_cubes(
+        "cornell_plates",
+        "plate_white",
+        vec![
+            (
+                "panel",
+                Trs::at([-0.08, 0.30, -0.32]).scale3([0.20, 0.16, 0.002]),
+            ),
+            // Tilted 35° about x so that its top faces both the light and the camera.
+            (
+                "tilted_plate",
+                Trs::at([0.10, 0.12, -0.22])
+                    .rot(DQuat::from_rotation_x(35f64.to_radians()))
+                    .scale3([0.20, 0.002, 0.16]),
+            ),
+        ],
+    )
 }
 
 fn large_room() -> Built {

@@ -74,49 +74,25 @@ fn furnace_for_every_estimator() {
         caustic_k: 16,
     };
     let radius = Neighbourhood::radius(0.1);
+    let (disc, half_ball, line) = (
+        DensitySource::RayMap(Metric::TangentPlane),
+        DensitySource::RayMap(Metric::Segment),
+        DensitySource::RayMap(Metric::Line),
+    );
+    let photon_map = DensitySource::PhotonMap;
     for (source, extension, neighbourhood, final_gather, radius_extension) in [
-        (DensitySource::PhotonMap, 0.0, knn, 0, false),
-        (
-            DensitySource::RayMap(Metric::TangentPlane),
-            0.02,
-            knn,
-            0,
-            false,
-        ),
-        (DensitySource::RayMap(Metric::Segment), 0.0, knn, 0, false),
-        (DensitySource::RayMap(Metric::Line), 0.2, knn, 0, false),
-        (DensitySource::PhotonMap, 0.0, radius, 0, false),
-        (
-            DensitySource::RayMap(Metric::TangentPlane),
-            0.02,
-            radius,
-            0,
-            false,
-        ),
-        (
-            DensitySource::RayMap(Metric::Segment),
-            0.0,
-            radius,
-            0,
-            false,
-        ),
-        (DensitySource::RayMap(Metric::Line), 0.3, radius, 0, false),
-        (DensitySource::PhotonMap, 0.0, knn, 4, false),
-        (
-            DensitySource::RayMap(Metric::TangentPlane),
-            0.02,
-            knn,
-            4,
-            false,
-        ),
-        (
-            DensitySource::RayMap(Metric::TangentPlane),
-            0.2,
-            knn,
-            0,
-            true,
-        ),
-        (DensitySource::RayMap(Metric::Segment), 0.2, knn, 0, true),
+        (photon_map, 0.0, knn, 0, false),
+        (disc, 0.02, knn, 0, false),
+        (half_ball, 0.0, knn, 0, false),
+        (line, 0.2, knn, 0, false),
+        (photon_map, 0.0, radius, 0, false),
+        (disc, 0.02, radius, 0, false),
+        (half_ball, 0.0, radius, 0, false),
+        (line, 0.3, radius, 0, false),
+        (photon_map, 0.0, knn, 4, false),
+        (disc, 0.02, knn, 4, false),
+        (disc, 0.2, knn, 0, true),
+        (half_ball, 0.2, knn, 0, true),
     ] {
         let settings = DensitySettings {
             photons,

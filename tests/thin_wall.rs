@@ -84,6 +84,30 @@ fn two_rooms() -> PreparedScene {
     })
 }
 
+/// `photons` paths traced in the two rooms with `seed`.
+fn traced(scene: &PreparedScene, photons: u32, seed: u64) -> PathStore {
+    trace_photons(
+        scene,
+        &PhotonSettings {
+            photons,
+            seed,
+            ..Default::default()
+        },
+    )
+}
+
+/// A ray map over `store` with rays indexed `extension` metres past their ends.
+fn map_with_extension(scene: &PreparedScene, store: &PathStore, extension: f32) -> RayMap {
+    RayMap::new(
+        store,
+        RayMap::root_box_for(scene.scene.bounds(), extension),
+        RayMapSettings {
+            extension,
+            ..RayMapSettings::DEFAULT
+        },
+    )
+}
+
 /// Disc-estimate irradiance (W·m⁻²) at `x` with normal `n` over a fixed radius `r`.
 fn disc_irradiance(map: &RayMap, store: &PathStore, x: Vec3, n: Vec3, r: f32) -> f32 {
     let mut scratch = QueryScratch::new();
@@ -109,15 +133,7 @@ fn disc_irradiance(map: &RayMap, store: &PathStore, x: Vec3, n: Vec3, r: f32) ->
 #[test]
 fn extension_leaks_only_past_the_wall_thickness() {
     let scene = two_rooms();
-    let store = trace_photons(
-        &scene,
-        &PhotonSettings {
-            photons: 40_000,
-            seed: 5,
-            ..Default::default()
-        },
-    );
-    let bounds = scene.scene.bounds();
+    let store = traced(&scene, 40_000, 5);
     // Reference level: the lit room's floor, 25 mm from the partition.
     let lit_floor = Vec3::new(-HALF_WALL - 0.025, 0.0, 0.0);
     let near_dark_floor = Vec3::new(HALF_WALL + 0.003, 0.0, 0.0);
@@ -125,14 +141,7 @@ fn extension_leaks_only_past_the_wall_thickness() {
     let dark_face = Vec3::new(HALF_WALL, 0.3, 0.0);
     let r = 0.02;
     for extension in [1e-4, 0.005, 0.02, 0.05] {
-        let map = RayMap::new(
-            &store,
-            RayMap::root_box_for(bounds, extension),
-            RayMapSettings {
-                extension,
-                ..RayMapSettings::DEFAULT
-            },
-        );
+        let map = map_with_extension(&scene, &store, extension);
         let lit = disc_irradiance(&map, &store, lit_floor, Vec3::Y, r);
         let floor_leak = disc_irradiance(&map, &store, dark_floor, Vec3::Y, r);
         let near_leak = disc_irradiance(&map, &store, near_dark_floor, Vec3::Y, r);
@@ -166,23 +175,8 @@ fn extension_leaks_only_past_the_wall_thickness() {
 #[test]
 fn half_ball_neighbours_exclude_rays_behind_the_surface() {
     let scene = two_rooms();
-    let store = trace_photons(
-        &scene,
-        &PhotonSettings {
-            photons: 20_000,
-            seed: 6,
-            ..Default::default()
-        },
-    );
-    let extension = 1e-4;
-    let mut map = RayMap::new(
-        &store,
-        RayMap::root_box_for(scene.scene.bounds(), extension),
-        RayMapSettings {
-            extension,
-            ..RayMapSettings::DEFAULT
-        },
-    );
+    let store = traced(&scene, 20_000, 6);
+    let mut map = map_with_extension(&scene, &store, 1e-4);
     let (mut state, mut found) = (KnnState::new(), Vec::new());
     let mut neighbours = |x: Vec3, n: Vec3, half_space: bool| {
         let q = KnnQuery {

@@ -323,12 +323,19 @@ pub fn compare_files(
         }
         None => None,
     };
-    let band = aov.as_ref().map(|a| edge_band(a, band_px));
+    // Dilation distributes over union: the two kinds' bands make the edge band.
+    let kinds = aov.as_ref().map(|a| edge_kind_bands(a, band_px));
+    let band: Option<Vec<bool>> = kinds.as_ref().map(|k| {
+        k.silhouette
+            .iter()
+            .zip(&k.crease)
+            .map(|(&a, &b)| a || b)
+            .collect()
+    });
     let mut comparison = compare(&c, &r, band.as_deref(), eps)?;
-    if let Some(a) = &aov {
-        let kinds = edge_kind_bands(a, band_px);
-        comparison.regions.silhouette = Some(masked_metrics(&c, &r, &kinds.silhouette, eps));
-        comparison.regions.crease = Some(masked_metrics(&c, &r, &kinds.crease, eps));
+    if let Some(k) = &kinds {
+        comparison.regions.silhouette = Some(masked_metrics(&c, &r, &k.silhouette, eps));
+        comparison.regions.crease = Some(masked_metrics(&c, &r, &k.crease, eps));
     }
     Ok(FileComparison {
         candidate: candidate.to_path_buf(),

@@ -127,15 +127,9 @@ impl Seg {
         ((self.at(t) - x).length(), t)
     }
 
-    /// Distance from `x` to the supporting line, defined only when the foot of the
-    /// perpendicular lies on the indexed interval (then it equals the segment distance).
-    #[cfg(test)]
-    #[must_use]
-    pub fn line_distance(&self, x: Vec3) -> Option<f32> {
-        self.line_foot(x).map(|f| f.0)
-    }
-
-    /// [`Seg::line_distance`] and the foot's parameter.
+    /// Distance from `x` to the supporting line and the foot's parameter, defined only when
+    /// the foot of the perpendicular lies on the indexed interval (then the distance equals
+    /// the segment distance).
     #[inline(always)]
     #[must_use]
     pub fn line_foot(&self, x: Vec3) -> Option<(f32, f32)> {
@@ -192,15 +186,6 @@ impl Seg {
             t1: tb,
             ..*self
         })
-    }
-
-    /// True when the segment meets the half-ball `{|p − x| ≤ r, (p − x)·n ≥ 0}`.
-    #[cfg(test)]
-    #[must_use]
-    pub fn meets_half_ball(&self, x: Vec3, n: Vec3, r: f32) -> bool {
-        // The closest point of the front part must be inside the ball.
-        self.front_part(x, n)
-            .is_some_and(|f| f.segment_distance(x) <= r)
     }
 }
 
@@ -305,11 +290,11 @@ mod tests {
         let s = seg(Vec3::ZERO, Vec3::X, 2.0);
         let x = Vec3::new(1.0, 1.0, 0.0);
         assert!((s.segment_distance(x) - 1.0).abs() < 1e-6);
-        assert_eq!(s.line_distance(x), Some(1.0));
+        assert_eq!(s.line_foot(x).map(|f| f.0), Some(1.0));
         let beyond = Vec3::new(3.0, 1.0, 0.0);
         assert!((s.segment_distance(beyond) - 2f32.sqrt()).abs() < 1e-6);
         assert_eq!(
-            s.line_distance(beyond),
+            s.line_foot(beyond).map(|f| f.0),
             None,
             "foot beyond the end is not counted"
         );
@@ -324,16 +309,22 @@ mod tests {
         );
     }
 
+    /// Whether the segment meets the half-ball of radius `r` at the origin on the side of `n`.
+    fn meets_half_ball(s: &Seg, n: Vec3, r: f32) -> bool {
+        s.front_part(Vec3::ZERO, n)
+            .is_some_and(|f| f.segment_distance(Vec3::ZERO) <= r)
+    }
+
     #[test]
     fn half_ball_needs_the_front_side() {
         // A segment passing 0.5 m below x (behind the normal +y) misses the half-ball.
         let s = seg(Vec3::new(-2.0, -0.5, 0.0), Vec3::X, 4.0);
-        assert!(!s.meets_half_ball(Vec3::ZERO, Vec3::Y, 1.0));
-        assert!(s.meets_half_ball(Vec3::ZERO, -Vec3::Y, 1.0));
+        assert!(!meets_half_ball(&s, Vec3::Y, 1.0));
+        assert!(meets_half_ball(&s, -Vec3::Y, 1.0));
         // A segment crossing the plane inside the ball meets it from either side.
         let c = seg(Vec3::new(0.2, -1.0, 0.0), Vec3::Y, 2.0);
-        assert!(c.meets_half_ball(Vec3::ZERO, Vec3::Y, 0.3));
-        assert!(!c.meets_half_ball(Vec3::ZERO, Vec3::Y, 0.1));
+        assert!(meets_half_ball(&c, Vec3::Y, 0.3));
+        assert!(!meets_half_ball(&c, Vec3::Y, 0.1));
     }
 
     #[test]
@@ -381,8 +372,8 @@ mod tests {
         let s = Seg::of(&ray(Vec3::ZERO, Vec3::X, 2.0), 0.0, None).unwrap();
         let x = Vec3::new(1.0, 1.0, 0.0);
         assert!((s.segment_distance(x) - 1.0).abs() < 1e-6);
-        assert_eq!(s.line_distance(x), Some(1.0));
-        assert_eq!(s.line_distance(Vec3::new(3.0, 1.0, 0.0)), None);
+        assert_eq!(s.line_foot(x).map(|f| f.0), Some(1.0));
+        assert_eq!(s.line_foot(Vec3::new(3.0, 1.0, 0.0)).map(|f| f.0), None);
         let p = Vec3::new(1.5, 0.3, 0.4);
         assert!((s.plane_distance(p, -Vec3::X).unwrap() - 0.5).abs() < 1e-6);
         assert_eq!(s.plane_distance(p, Vec3::Y), None, "parallel ray");

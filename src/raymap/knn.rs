@@ -85,13 +85,15 @@ pub struct KnnQuery {
     pub front_side: bool,
     /// Measure only the part of each ray on the front side of the plane through `point`
     /// with `normal` (the closed half-space `(p − point)·normal ≥ 0`): the neighbourhood
-    /// becomes the half-ball of [`Domain::Hemisphere`](super::Domain::Hemisphere), and a ray wholly behind the
-    /// surface, such as one leaving the far face of a thin wall, does not count. No effect
-    /// on [`Metric::TangentPlane`], whose crossing lies in the plane.
+    /// becomes the half-ball of [`Domain::Hemisphere`](super::Domain::Hemisphere), and a
+    /// ray wholly behind the surface, such as one leaving the far face of a thin wall,
+    /// does not count. No effect on [`Metric::TangentPlane`], whose crossing lies in the
+    /// plane.
     pub half_space: bool,
     /// Extend each ray past its end by the query's own radius: a ray's score becomes the
-    /// larger of its metric distance and how far past the ray's end its metric point lies,
-    /// so the k-th score bounds both. The map's
+    /// smallest `r` such that the ray, extended `r` past its end, lies within `r` under the
+    /// metric (for the crossing or the line's foot, the larger of its distance and how far
+    /// past the end it lies), so the k-th score bounds both. The map's
     /// [`extension`](super::RayMapSettings::extension) caps the reach. A ray clipped by the
     /// map's root box counts as ending one extension before the clip.
     pub radius_extension: bool,

@@ -94,9 +94,8 @@ pub struct RayMapSettings {
     /// Let [`RayMap::patch`] leave removed rays in large leaves as stale references for a
     /// while instead of filtering those leaves at once (default false). Range and box
     /// queries skip stale keys with the store lookup they make anyway, but a kNN answer
-    /// holding one is computed again,
-    /// so this suits maps that answer box queries (the engine's invalidation map), not
-    /// maps for density estimates.
+    /// holding one is computed again, so this suits maps that answer box queries (the
+    /// engine's invalidation map), not maps for density estimates.
     pub defer_large_leaf_removals: bool,
 }
 

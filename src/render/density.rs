@@ -248,6 +248,14 @@ impl DensityMap {
         })
     }
 
+    /// The kNN query of an estimate at `x` with normal `n`.
+    fn knn_query(&self, x: Vec3, n: Vec3, metric: Metric) -> KnnQuery {
+        KnnQuery {
+            radius_extension: self.radius_extension,
+            ..KnnQuery::surface(x, n, metric, self.k)
+        }
+    }
+
     /// Refines a ray map, in parallel, around the points `xs` (no-op for photon maps).
     fn refine_around(&mut self, xs: &[Vec3]) {
         if self.is_empty() {
@@ -264,14 +272,11 @@ impl DensityMap {
             return;
         }
         let range = self.range_query(x, n, metric);
+        let q = self.knn_query(x, n, metric);
         let Gather::Rays(map) = &mut self.gather else {
             return;
         };
         if self.k > 0 {
-            let q = KnnQuery {
-                radius_extension: self.radius_extension,
-                ..KnnQuery::surface(x, n, metric, self.k)
-            };
             let state = &mut scratch.coherent[usize::from(self.caustic)];
             map.knn_coherent(&self.store, &q, state, &mut scratch.found);
         } else {
@@ -293,10 +298,7 @@ impl DensityMap {
         }
         let metric = source.metric();
         let r = if self.k > 0 {
-            let q = KnnQuery {
-                radius_extension: self.radius_extension,
-                ..KnnQuery::surface(x, n, metric, self.k)
-            };
+            let q = self.knn_query(x, n, metric);
             match (&self.gather, order) {
                 (Gather::Rays(map), QueryOrder::Coherent) => map.knn_coherent_frozen(
                     &self.store,
