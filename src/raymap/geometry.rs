@@ -25,27 +25,28 @@ pub(crate) fn dot3(a: Vec3, b: Vec3) -> f32 {
 #[inline]
 #[must_use]
 pub(crate) fn clip_interval(o: Vec3, d: Vec3, t0: f32, t1: f32, b: &Aabb) -> Option<(f32, f32)> {
+    // Every axis is clipped, with selects rather than early exits: the interval only
+    // shrinks, so it ends empty exactly when an axis emptied it, with the same bounds
+    // otherwise. Scans over many segments (box queries, splits, patches) mispredict far
+    // less without a branch per axis.
     let (mut t0, mut t1) = (t0, t1);
+    let mut outside = false;
     for a in 0..3 {
         let (oa, da, lo, hi) = (o[a], d[a], b.min[a], b.max[a]);
-        if da.abs() < PARALLEL {
-            if oa < lo || oa > hi {
-                return None;
-            }
-            continue;
-        }
-        let inv = 1.0 / da;
-        let (mut tn, mut tf) = ((lo - oa) * inv, (hi - oa) * inv);
-        if tn > tf {
-            std::mem::swap(&mut tn, &mut tf);
-        }
+        let parallel = da.abs() < PARALLEL;
+        outside |= parallel & ((oa < lo) | (oa > hi));
+        let inv = 1.0 / if parallel { 1.0 } else { da };
+        let (ta, tb) = ((lo - oa) * inv, (hi - oa) * inv);
+        let swap = ta > tb;
+        let (tn, tf) = match (parallel, swap) {
+            (true, _) => (f32::NEG_INFINITY, f32::INFINITY),
+            (false, false) => (ta, tb),
+            (false, true) => (tb, ta),
+        };
         t0 = t0.max(tn);
         t1 = t1.min(tf);
-        if t0 > t1 {
-            return None;
-        }
     }
-    Some((t0, t1))
+    (!outside & (t0 <= t1)).then_some((t0, t1))
 }
 
 /// A ray restricted to its indexed interval: `o + t·d` for `t` in `[t0, t1]`.
@@ -282,6 +283,81 @@ mod tests {
         assert_eq!(parallel_outside.clip(&b), None);
         let touching = seg(Vec3::new(-1.0, 1.0, 0.5), Vec3::X, 10.0);
         assert_eq!(touching.clip(&b), Some((1.0, 2.0)));
+    }
+
+    #[test]
+    fn clip_equals_the_early_exit_slab_test() {
+        // The textbook form, which returns as soon as an axis empties the interval.
+        fn early_exit(s: &Seg, b: &Aabb) -> Option<(f32, f32)> {
+            let (mut t0, mut t1) = (s.t0, s.t1);
+            for a in 0..3 {
+                let (oa, da, lo, hi) = (s.o[a], s.d[a], b.min[a], b.max[a]);
+                if da.abs() < PARALLEL {
+                    if oa < lo || oa > hi {
+                        return None;
+                    }
+                    continue;
+                }
+                let inv = 1.0 / da;
+                let (mut tn, mut tf) = ((lo - oa) * inv, (hi - oa) * inv);
+                if tn > tf {
+                    std::mem::swap(&mut tn, &mut tf);
+                }
+                t0 = t0.max(tn);
+                t1 = t1.min(tf);
+                if t0 > t1 {
+                    return None;
+                }
+            }
+            Some((t0, t1))
+        }
+        use crate::sampling::{CounterRng, Domain};
+        let mut rng = CounterRng::new(Domain::Misc, 3, 0, 0);
+        let b = Aabb::new(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 2.0, 1.0));
+        // Coordinates on the box's planes (origins) or zero (directions), now and then.
+        let mut v = |special: [f32; 3], scale: f32| {
+            Vec3::ZERO.map(|_| {
+                let u = rng.next_f32();
+                if u < 0.2 {
+                    special[(u * 15.0) as usize % 3]
+                } else {
+                    (2.0 * rng.next_f32() - 1.0) * scale
+                }
+            })
+        };
+        let (mut met, mut missed) = (0, 0);
+        for i in 0..20_000 {
+            let o = v([-1.0, 1.0, 2.0], 2.5);
+            let d = v([0.0, 0.0, 1.0], 1.0);
+            if d == Vec3::ZERO {
+                continue;
+            }
+            let t1 = if i % 7 == 0 {
+                f32::INFINITY
+            } else {
+                3.0 * (i % 5) as f32 * 0.3
+            };
+            let s = Seg {
+                o,
+                d: d.normalize(),
+                t0: if i % 3 == 0 { 0.2 } else { 0.0 },
+                t1,
+            };
+            let expect = early_exit(&s, &b);
+            let got = s.clip(&b);
+            // Bit for bit, signed zeros included.
+            assert_eq!(
+                got.map(|(a, c)| (a.to_bits(), c.to_bits())),
+                expect.map(|(a, c)| (a.to_bits(), c.to_bits())),
+                "{s:?}"
+            );
+            if expect.is_some() {
+                met += 1
+            } else {
+                missed += 1
+            }
+        }
+        assert!(met > 1000 && missed > 1000, "{met} met, {missed} missed");
     }
 
     #[test]
