@@ -638,6 +638,54 @@ fn box_key_query_equals_box_domain() {
 }
 
 #[test]
+fn box_queries_report_rays_on_the_root_faces_once() {
+    // Rays lying in the root box's faces and on the planes through its middle, where the
+    // leaves meet, besides random ones; boxes touching those faces or holding all.
+    let b = bounds();
+    let mut store = random_store(11, 300);
+    let mut r = rng(12);
+    let mut face_rays = Vec::new();
+    for i in 0..200 {
+        let u = point_in(&mut r, &b);
+        let (o, d) = match i % 6 {
+            0 => (Vec3::new(u.x, b.max.y, u.z), Vec3::X),
+            1 => (Vec3::new(b.max.x, u.y, u.z), Vec3::Z),
+            2 => (Vec3::new(u.x, u.y, b.max.z), -Vec3::Y),
+            3 => (Vec3::new(u.x, b.min.y, u.z), -Vec3::Z),
+            4 => (Vec3::new(2.0, u.y, u.z), Vec3::Y),
+            _ => (Vec3::new(u.x, 1.5, u.z), Vec3::new(1.0, 0.0, 1.0)),
+        };
+        face_rays.push(stored(o, d, 0.5 + r.next_f32()));
+    }
+    store.push_path(0, face_rays);
+    let lazy = RayMap::new(&store, b, settings(0.0));
+    let eager = RayMap::build_eager(&store, b, settings(0.0));
+    let (mut scratch, mut out, mut keys) = (QueryScratch::new(), Vec::new(), Vec::new());
+    let mut boxes = vec![
+        b,
+        Aabb::new(b.min, b.max * 0.5),
+        Aabb::new(b.max * 0.5, b.max),
+    ];
+    for _ in 0..20 {
+        let x = point_in(&mut r, &b);
+        boxes.push(Aabb::new(x - Vec3::splat(0.4), x + Vec3::splat(0.7)));
+    }
+    for mut map in [lazy, eager] {
+        for aabb in &boxes {
+            map.rays_in_box(&store, *aabb, &mut scratch, &mut keys);
+            let q = RangeQuery::new(Domain::Box { aabb: *aabb });
+            map.range_frozen(&store, &q, &mut scratch, &mut out);
+            let mut a: Vec<RayKey> = out.iter().map(|n| n.key).collect();
+            a.sort_unstable();
+            keys.sort_unstable();
+            assert_eq!(a, keys, "box {aabb:?}: each ray once, none missed");
+            check_range(&out, &range_oracle(&map, &store, &q), "box");
+        }
+        map.validate(&store).unwrap();
+    }
+}
+
+#[test]
 fn knn_matches_brute_force_for_every_metric() {
     for (seed, extension) in [(4, 0.0), (5, 0.3)] {
         let store = random_store(seed, 900);

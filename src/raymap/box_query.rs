@@ -2,16 +2,26 @@
 //! (the form invalidation of moving objects wants).
 //!
 //! The traversal of `range.rs` with one shortcut: below a node whose padded box lies inside
-//! the query box every reference is in the answer (it meets the padded box), so such
-//! nodes are neither split nor tested ray by ray. Splitting there would only multiply the
-//! references met: a swept box spans many leaves, and every ray crossing it would be met
-//! once per leaf.
+//! the query box no leaf is split. Splitting there would only multiply the references met:
+//! a swept box spans many leaves, and every ray crossing it would be met once per leaf.
+//!
+//! # One leaf answers for each ray
+//! A ray crossing the box is referenced by every reached leaf its segment passes, but only
+//! one of them reports it: the leaf that owns the point where the segment enters the box.
+//! The leaves' boxes tile the root box (a spatial split's children share its plane, a
+//! directional split's children hold disjoint rays), so with each shared face given to
+//! the leaf above it exactly one leaf owns any point of the root box, and that leaf
+//! references the ray: the point lies on the segment, inside the leaf's box, and the leaf
+//! holds every ray whose segment meets its padded box. The entry point is computed from the
+//! ray's segment copy, the same bits in every leaf. So the leaves are tested in parallel
+//! with no set of rays already met, and the store is asked once per ray whether it is
+//! live.
 
 use super::RayMap;
 use super::build::{Access, Frozen, Lazy};
 use super::node::NodeKind;
 use super::scratch::QueryScratch;
-use crate::math::Aabb;
+use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, RayKey};
 use rayon::prelude::*;
 
@@ -31,8 +41,16 @@ const INSIDE: u32 = 1 << 31;
 /// References per parallel task of a box query's test pass.
 const TEST_CHUNK: usize = 4096;
 
-/// Answers per parallel task of a box query's liveness check.
-const LIVE_CHUNK: usize = 2048;
+/// True when the leaf with box `b` owns the point `p` of the root box `root`: `b` taken
+/// half-open, `[min, max)`, except on the root's upper faces, which the leaves there own.
+#[inline]
+fn owns(b: &Aabb, root: &Aabb, p: Vec3) -> bool {
+    let mut own = true;
+    for a in 0..3 {
+        own &= (p[a] >= b.min[a]) & ((p[a] < b.max[a]) | (b.max[a] == root.max[a]));
+    }
+    own
+}
 
 /// True when `inner` lies inside the closed box `outer`.
 fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
@@ -49,8 +67,8 @@ fn box_search<A: Access>(
 ) {
     debug_assert!(!aabb.min.is_nan() && !aabb.max.is_nan());
     scratch.begin();
-    // (leaf, first reference, end, inside the box): the work of the test pass.
-    let mut units: Vec<(u32, usize, usize, bool)> = Vec::new();
+    // (leaf, first reference, end): the work of the test pass.
+    let mut units: Vec<(u32, usize, usize)> = Vec::new();
     // The flag of a node the box overlaps, or `None`.
     let entry = |map: &RayMap, i: u32| {
         let b = map.padded(&map.arena.nodes[i as usize].bounds);
@@ -84,59 +102,42 @@ fn box_search<A: Access>(
         if let NodeKind::Leaf { refs, .. } = &node.kind {
             // Test the leaf's references later, with every other reached leaf's.
             for start in (0..refs.len()).step_by(TEST_CHUNK) {
-                units.push((i, start, (start + TEST_CHUNK).min(refs.len()), inside));
+                units.push((i, start, (start + TEST_CHUNK).min(refs.len())));
             }
         }
     }
-    // The reached leaves' references, tested in parallel chunks, gathered in traversal
-    // order (the same answer, in the same order, as testing them one leaf at a time).
+    // Each reached leaf reports the live rays whose entry point into the box it owns
+    // (see the module docs), leaves in parallel chunks, gathered in traversal order.
     let map = acc.map();
-    let leaf_refs = |i: u32| match &map.arena.nodes[i as usize].kind {
-        NodeKind::Leaf { refs, .. } => refs.as_slice(),
-        _ => &[],
-    };
-    let total: usize = units.iter().map(|u| u.2 - u.1).sum();
-    let mut meets = std::mem::take(&mut scratch.meets);
-    meets.clear();
-    meets.resize(total, false);
-    let mut slices = Vec::with_capacity(units.len());
-    let mut rest = meets.as_mut_slice();
-    for u in &units {
-        let (head, tail) = rest.split_at_mut(u.2 - u.1);
-        slices.push(head);
-        rest = tail;
-    }
-    units
+    let root = map.arena.nodes[0].bounds;
+    let found: Vec<Vec<RayKey>> = units
         .par_iter()
-        .zip(slices.into_par_iter())
-        .for_each(|(&(i, start, end, inside), flags)| {
-            for (flag, r) in flags.iter_mut().zip(&leaf_refs(i)[start..end]) {
-                *flag = inside || r.seg.overlaps(aabb);
+        .map(|&(i, start, end)| {
+            let node = &map.arena.nodes[i as usize];
+            let NodeKind::Leaf { refs, .. } = &node.kind else {
+                return Vec::new();
+            };
+            let mut keys = Vec::new();
+            for r in &refs[start..end] {
+                if let Some((t_in, _)) = r.seg.clip(aabb)
+                    // Within the root box, where the leaves tile (a rounding away at most).
+                    && owns(&node.bounds, &root, r.seg.at(t_in).clamp(root.min, root.max))
+                {
+                    keys.push(r.key);
+                }
             }
-        });
-    scratch.stats.rays_tested += total as u32;
-    // Each ray once, then only the live ones: asking the store costs a cache miss, so it
-    // is asked once per ray (not per reference), in parallel.
-    let first = out.len();
-    let mut flags = meets.iter();
-    for &(i, start, end, _) in &units {
-        for (r, &meets) in leaf_refs(i)[start..end].iter().zip(flags.by_ref()) {
-            if meets && !scratch.seen(r.key) {
-                scratch.mark(r.key);
-                out.push(r.key);
-            }
-        }
-    }
-    scratch.meets = meets;
-    let live: Vec<RayKey> = out[first..]
-        .par_iter()
-        .with_min_len(LIVE_CHUNK)
-        .copied()
-        .filter(|&k| store.ray(k).is_some())
+            // The store lookups in a loop of their own, so that their misses overlap.
+            keys.retain(|&k| store.ray(k).is_some());
+            keys
+        })
         .collect();
-    out.truncate(first);
-    out.extend_from_slice(&live);
-    scratch.stats.rays_scored += live.len() as u32;
+    scratch.stats.rays_tested += units.iter().map(|u| (u.2 - u.1) as u32).sum::<u32>();
+    let first = out.len();
+    out.reserve(found.iter().map(Vec::len).sum());
+    for keys in &found {
+        out.extend_from_slice(keys);
+    }
+    scratch.stats.rays_scored += (out.len() - first) as u32;
 }
 
 impl RayMap {

@@ -31,9 +31,6 @@ pub struct QueryScratch {
     pub(crate) stack: Vec<u32>,
     /// Counters of the last query.
     pub(crate) stats: QueryStats,
-    /// Per reference a box query tests: whether its segment meets the box (kept between
-    /// queries so the parallel test pass allocates nothing).
-    pub(crate) meets: Vec<bool>,
 }
 
 impl QueryScratch {
