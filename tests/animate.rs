@@ -234,6 +234,16 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
         (&file_as_dir, vec!["--frames", "0..2"], "is not a directory"),
         (&single, vec!["--frames", "0..2"], "`#`"),
     ];
+    let in_dir = dir.path().join("d_##").join("x.png");
+    let stats_on_frame = dir.path().join("f_0001.png");
+    let stats_on_frame = stats_on_frame.to_string_lossy().into_owned();
+    let mut cases = cases;
+    cases.push((&in_dir, vec!["--frames", "0..2"], "not in a directory"));
+    cases.push((
+        &pattern,
+        vec!["--frames", "0..2", "--stats", &stats_on_frame],
+        "also the output of frame 1",
+    ));
     for (out, extra, needle) in cases {
         let o = animate(out, &extra);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -250,6 +260,32 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
         "{err}"
     );
     assert_eq!(files(dir.path()), ["bad.json"]);
+    // A pose that cannot be traced at frame 1 stops the run before frame 0 is written,
+    // with or without incremental updates.
+    let overflow = dir.path().join("overflow.json");
+    std::fs::write(
+        &overflow,
+        r#"{"fps": 24, "nodes": {"short_block": {"scale": {"keys": [{"time": 0, "value": [1, 1, 1]}, {"time": 1, "value": [1e30, 1e30, 1e30]}]}}}}"#,
+    )
+    .unwrap();
+    let overflow = overflow.to_string_lossy().into_owned();
+    for extra in [
+        &["--frames", "0..2"][..],
+        &["--frames", "0..2", "--full-retrace"],
+    ] {
+        let o = animate_with(&overflow, &pattern, extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(
+            err.contains("frame 1") && err.contains("short_block") && err.contains("overflows"),
+            "{extra:?}: {err}"
+        );
+        assert_eq!(
+            files(dir.path()),
+            ["bad.json", "overflow.json"],
+            "{extra:?}"
+        );
+    }
     // Without an animation file the scene's own animation is used; the box has none.
     let scene = root("scenes/cornell-box.gltf");
     let mut args = vec!["animate", scene.as_str()];

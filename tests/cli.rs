@@ -336,7 +336,48 @@ fn compare_reports_metrics_and_rejects_size_mismatch() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["regions"]["all"]["rmse"], 0.0);
     let o = raymap(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
-    assert_user_error(&o, "16");
+    assert_user_error(&o, "b.exr is 8x8");
+    // The error map must not overwrite an input.
+    let before = std::fs::read(&b).unwrap();
+    let o = raymap(&[
+        "compare",
+        b.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--error-map",
+        b.to_str().unwrap(),
+    ]);
+    assert_user_error(&o, "would overwrite the input");
+    assert_eq!(std::fs::read(&b).unwrap(), before);
+    let o = raymap(&[
+        "compare",
+        a.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--band",
+        "100000",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn an_image_height_from_the_camera_keeps_the_height_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = tiny_gltf(dir.path(), "thin.gltf", |v| {
+        v["cameras"][0]["perspective"]["aspectRatio"] = serde_json::json!(1e-5);
+    });
+    let out = dir.path().join("x.exr");
+    let o = raymap(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "16",
+        "--photons",
+        "100",
+        "--quiet",
+    ]);
+    assert_user_error(&o, "aspect ratio");
+    no_files_but(dir.path(), &["thin.gltf"]);
 }
 
 #[test]

@@ -1195,6 +1195,8 @@ fn bad_node_transforms() {
         json!({"scale": [0, 0, 0]}),
         json!({"scale": [1e-5, 1e-5, 1e-5]}),
         json!({"rotation": [0, 0, 0, 0]}),
+        json!({"matrix": [1, 0, 0, 0.5, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}),
+        json!({"matrix": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], "scale": [2, 2, 2]}),
     ];
     for (k, extra) in cases.iter().enumerate() {
         let (_, mut doc) = triangle_gltf();
@@ -1205,9 +1207,22 @@ fn bad_node_transforms() {
         doc["nodes"] = json!([{"name": "tri_node", "mesh": 0}, parent]);
         let (e, m) = message(load_doc(&doc));
         assert!(matches!(e, Error::InvalidScene { .. }), "case {k}: {m}");
-        assert!(m.contains("node 0 (`tri_node`)"), "case {k}: {m}");
+        // The parent's own transform is refused where it is invalid in itself; a valid but
+        // singular one, where the mesh node inherits it.
         assert!(
-            m.contains("non-finite") || m.contains("singular"),
+            m.contains("node 1 has") || m.contains("node 0 (`tri_node`)"),
+            "case {k}: {m}"
+        );
+        assert!(
+            [
+                "non-finite",
+                "singular",
+                "zero length",
+                "projective",
+                "both a matrix"
+            ]
+            .iter()
+            .any(|w| m.contains(w)),
             "case {k}: {m}"
         );
     }

@@ -95,8 +95,13 @@ impl Curve {
             let q = Quat::from_slice(&self.values[at..at + 4]);
             let len = q.length();
             if !(len > 1e-12 && len.is_finite()) {
+                let why = if len.is_finite() {
+                    "zero length"
+                } else {
+                    "its length overflows"
+                };
                 return Err(format!(
-                    "key {k}: rotation {:?} is not a valid quaternion (zero length)",
+                    "key {k}: rotation {:?} is not a valid quaternion ({why})",
                     q.to_array()
                 ));
             }

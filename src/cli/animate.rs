@@ -103,7 +103,14 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             frames.len()
         );
     }
+    if a.output.parent().is_some_and(has_frame_number) {
+        anyhow::bail!(
+            "{}: the `#` run of the frame number must be in the file name, not in a directory",
+            a.output.display()
+        );
+    }
     let outputs: Vec<(u32, PathBuf)> = frames.map(|f| (f, frame_path(&a.output, f))).collect();
+    timeline.check_poses(&rest, outputs.iter().map(|(f, _)| *f))?;
     // The frames' directory is created (frames/frame_####.png needs no mkdir first).
     if let Some((_, first)) = outputs.first() {
         check_output_format(first)?;
@@ -114,15 +121,16 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     }
     if let Some(p) = &a.stats {
         check_parent_dir(p)?;
+        if let Some((f, _)) = outputs.iter().find(|(_, o)| o == p) {
+            anyhow::bail!("--stats {} is also the output of frame {f}", p.display());
+        }
+        raymap::image::check_writable(p)?;
     }
-    let aspect_hint = rest
-        .cameras
-        .get(s.camera.unwrap_or(0))
-        .and_then(|c| c.aspect_ratio)
-        .unwrap_or(1.0);
-    let height = s
-        .height
-        .unwrap_or_else(|| ((s.width as f32 / aspect_hint).round() as u32).max(1));
+    let height = s.image_height(
+        rest.cameras
+            .get(s.camera.unwrap_or(0))
+            .and_then(|c| c.aspect_ratio),
+    )?;
     let aspect = s.width as f32 / height as f32;
     let image = RenderSettings {
         width: s.width,

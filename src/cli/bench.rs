@@ -366,6 +366,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
     let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
     let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
+    timeline.check_poses(&rest, timeline.frames.clone())?;
     if timeline.frames.len() < 2 {
         anyhow::bail!(
             "bench update needs at least two frames (the first initialises), got {}..{}",

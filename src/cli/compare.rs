@@ -14,9 +14,9 @@ pub struct CompareArgs {
     /// present].
     #[arg(long)]
     aov: Option<PathBuf>,
-    /// Edge band radius in pixels.
-    #[arg(long, default_value_t = 3)]
-    band: usize,
+    /// Edge band radius in pixels (at most 64).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=64))]
+    band: u32,
     /// ε in the relative-MSE denominator (r² + ε).
     #[arg(long, default_value_t = 0.01)]
     eps: f64,
@@ -32,6 +32,14 @@ pub struct CompareArgs {
     json: bool,
 }
 
+/// True when `a` and `b` name the same file (or the same path, when `b` does not exist).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     if a.eps.is_nan() || a.eps <= 0.0 {
         anyhow::bail!("--eps must be > 0");
@@ -41,9 +49,22 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     }
     if let Some(p) = &a.error_map {
         raymap::image::check_output_path(p)?;
+        let inputs = [Some(&a.candidate), Some(&a.reference), a.aov.as_ref()];
+        if let Some(input) = inputs.into_iter().flatten().find(|i| same_file(i, p)) {
+            anyhow::bail!(
+                "--error-map {} would overwrite the input {}",
+                p.display(),
+                input.display()
+            );
+        }
     }
-    let r =
-        raymap::image::compare_files(&a.candidate, &a.reference, a.aov.as_deref(), a.band, a.eps)?;
+    let r = raymap::image::compare_files(
+        &a.candidate,
+        &a.reference,
+        a.aov.as_deref(),
+        a.band as usize,
+        a.eps,
+    )?;
     if let Some(p) = &a.error_map {
         let candidate = raymap::image::read_exr(&a.candidate)?;
         let reference = raymap::image::read_exr(&a.reference)?;

@@ -123,6 +123,36 @@ impl Timeline {
         (f64::from(self.animation.time_range()[0]) + f64::from(frame) / self.fps) as f32
     }
 
+    /// Poses the rest scene at every frame of `frames` and fails, naming the frame, the
+    /// time and the node, light or material, if any pose is one no frame could be traced
+    /// in (a transform that overflows or cannot be inverted, a negative or infinite
+    /// colour…): before the first frame is written, and the same in every mode.
+    pub fn check_poses(
+        &self,
+        rest: &Scene,
+        frames: impl Iterator<Item = u32>,
+    ) -> anyhow::Result<()> {
+        use raymap::dynamic::validate::{check_light, check_material, check_transform};
+        let mut posed = rest.clone();
+        for frame in frames {
+            let time = self.time(frame);
+            self.animation.apply(&mut posed, time);
+            let at = || format!("frame {frame} (t = {time} s)");
+            for inst in &posed.instances {
+                check_transform(&inst.world_from_object)
+                    .with_context(|| format!("{}: node {}", at(), inst.name))?;
+            }
+            for (i, l) in posed.punctual_lights.iter().enumerate() {
+                check_light(l).with_context(|| format!("{}: light {i}", at()))?;
+            }
+            for (i, m) in posed.materials.iter().enumerate() {
+                check_material(m, posed.textures.len())
+                    .with_context(|| format!("{}: material {i} ({})", at(), m.name))?;
+            }
+        }
+        Ok(())
+    }
+
     /// A copy of the rest scene posed at `frame`.
     #[must_use]
     pub fn pose(&self, rest: &Scene, frame: u32) -> Scene {

@@ -157,6 +157,24 @@ pub fn default_extension(diagonal: f32) -> f32 {
 }
 
 impl SharedOptions {
+    /// The image height in pixels: `--height`, else the width over the camera's aspect
+    /// ratio (`aspect_hint`, width / height), within the same limits as `--height`.
+    pub fn image_height(&self, aspect_hint: Option<f32>) -> anyhow::Result<u32> {
+        if let Some(h) = self.height {
+            return Ok(h);
+        }
+        let aspect = aspect_hint.unwrap_or(1.0);
+        let h = (f64::from(self.width) / f64::from(aspect)).round();
+        if !(1.0..=65536.0).contains(&h) {
+            anyhow::bail!(
+                "the camera's aspect ratio {aspect} makes the image {} x {h} pixels; the \
+                 height must lie in 1..=65536 (give --height)",
+                self.width
+            );
+        }
+        Ok(h as u32)
+    }
+
     /// The ray-map metric from `--metric` and `--domain`, which must agree when both are
     /// given (each neighbourhood has one metric that ranks it).
     pub fn ray_metric(&self) -> anyhow::Result<raymap::raymap::Metric> {

@@ -87,14 +87,12 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     }
     let load_s = t0.elapsed().as_secs_f64();
 
-    let aspect_hint = scene
-        .cameras
-        .get(s.camera.unwrap_or(0))
-        .and_then(|c| c.aspect_ratio)
-        .unwrap_or(1.0);
-    let height = s
-        .height
-        .unwrap_or_else(|| ((s.width as f32 / aspect_hint).round() as u32).max(1));
+    let height = s.image_height(
+        scene
+            .cameras
+            .get(s.camera.unwrap_or(0))
+            .and_then(|c| c.aspect_ratio),
+    )?;
     let settings = RenderSettings {
         width: s.width,
         height,

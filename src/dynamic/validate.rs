@@ -21,8 +21,14 @@ pub fn check_transform(world_from_object: &Affine3A) -> Result<()> {
     }
     let det = Mat3::from(world_from_object.matrix3).determinant();
     // A determinant that is zero or underflows makes the inverse (and so the normals and
-    // the object-space rays) infinite.
-    if det == 0.0 || !det.is_finite() || !world_from_object.inverse().is_finite() {
+    // the object-space rays) infinite; one that overflows, the normals.
+    if !det.is_finite() {
+        return bad(format!(
+            "transform {:?} is too large: its determinant overflows",
+            world_from_object.to_cols_array()
+        ));
+    }
+    if det == 0.0 || !world_from_object.inverse().is_finite() {
         return bad(format!(
             "transform {:?} is singular (determinant {det})",
             world_from_object.to_cols_array()

@@ -37,6 +37,29 @@ fn temp_path_for(path: &Path) -> Result<PathBuf, ImageError> {
     Ok(path.with_file_name(tmp_name))
 }
 
+/// Fails, naming `path`, unless a file could be written there now: `path` is not a
+/// directory and a temporary file can be created beside it (it is removed again). Lets a
+/// long job refuse an unwritable output before it starts rather than after.
+pub fn check_writable(path: &Path) -> Result<(), ImageError> {
+    let io_err = |source| ImageError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    if path.is_dir() {
+        return Err(io_err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "is a directory",
+        )));
+    }
+    let tmp = temp_path_for(path)?;
+    OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .map_err(io_err)?;
+    fs::remove_file(&tmp).map_err(io_err)
+}
+
 /// Writes `path` all-or-nothing: `fill` writes the content into a buffered temporary file
 /// in the same directory, which is flushed, synced and renamed over `path`. On any error
 /// (or panic) the temporary file is removed and `path` is left as it was.

@@ -290,7 +290,7 @@ fn reference_noise(reference: &Path) -> Option<NoiseEstimate> {
 /// beside it.
 ///
 /// Fails as [`read_exr`], [`Aov::read`] and [`compare()`] do; an AOV of another size than
-/// the images is [`ImageError::SizeMismatch`] (`a` = AOV).
+/// the images is [`ImageError::FileSizeMismatch`].
 pub fn compare_files(
     candidate: &Path,
     reference: &Path,
@@ -300,11 +300,19 @@ pub fn compare_files(
 ) -> Result<FileComparison, ImageError> {
     let c = read_exr(candidate)?;
     let r = read_exr(reference)?;
+    let mismatch = |a: &Path, a_size, b: &Path, b_size| ImageError::FileSizeMismatch {
+        a: a.to_path_buf(),
+        a_size,
+        b: b.to_path_buf(),
+        b_size,
+    };
     if (c.width, c.height) != (r.width, r.height) {
-        return Err(ImageError::SizeMismatch {
-            a: (c.width, c.height),
-            b: (r.width, r.height),
-        });
+        return Err(mismatch(
+            candidate,
+            (c.width, c.height),
+            reference,
+            (r.width, r.height),
+        ));
     }
     let aov_path = match aov {
         Some(p) => Some(p.to_path_buf()),
@@ -314,10 +322,12 @@ pub fn compare_files(
         Some(p) => {
             let a = Aov::read(p)?;
             if (a.width, a.height) != (r.width, r.height) {
-                return Err(ImageError::SizeMismatch {
-                    a: (a.width, a.height),
-                    b: (r.width, r.height),
-                });
+                return Err(mismatch(
+                    p,
+                    (a.width, a.height),
+                    reference,
+                    (r.width, r.height),
+                ));
             }
             Some(a)
         }

@@ -48,6 +48,18 @@ pub enum ImageError {
         /// Second size, `(width, height)` in pixels.
         b: (usize, usize),
     },
+    /// Two image files that must have the same size do not.
+    #[error("{} is {}x{} pixels but {} is {}x{}", .a.display(), .a_size.0, .a_size.1, .b.display(), .b_size.0, .b_size.1)]
+    FileSizeMismatch {
+        /// The first file.
+        a: PathBuf,
+        /// Its size, `(width, height)` in pixels.
+        a_size: (usize, usize),
+        /// The second file.
+        b: PathBuf,
+        /// Its size, `(width, height)` in pixels.
+        b_size: (usize, usize),
+    },
     /// An edge-band mask does not have one entry per pixel.
     #[error("mask has {actual} entries, image has {expected} pixels")]
     MaskLength {

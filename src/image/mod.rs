@@ -14,6 +14,7 @@ pub mod tonemap;
 pub mod write;
 mod write_channels;
 
+pub use atomic::check_writable;
 pub use compare::{Comparison, FileComparison, RegionMetrics, Regions, compare, compare_files};
 pub use edge::{
     Aov, EdgeKinds, aov_beside, dilate, edge_band, edge_kind_bands, edge_kinds, edge_pixels,

@@ -80,8 +80,24 @@ fn find_channel<'a>(channels: &'a Channels, c: &str) -> Option<&'a [f32]> {
         .map(|(_, v)| v.as_slice())
 }
 
+/// The grey channel: `Y`, else the first `*.Y` that is not the second component of a
+/// vector (no `*.X` beside it, as in the AOV's `P` and `N`).
+fn find_luminance(channels: &Channels) -> Option<&[f32]> {
+    if let Some(v) = channels.get("Y") {
+        return Some(v);
+    }
+    channels
+        .iter()
+        .find(|(k, _)| {
+            k.strip_suffix(".Y")
+                .is_some_and(|prefix| !channels.contains_key(&format!("{prefix}.X")))
+        })
+        .map(|(_, v)| v.as_slice())
+}
+
 /// Builds an [`Image`] from decoded channels: `R`, `G`, `B` (or names ending in `.R`,
-/// `.G`, `.B`); if any of the three is missing, `Y` (or `*.Y`) as grey.
+/// `.G`, `.B`); if any of the three is missing, `Y` (or a `*.Y` that is not part of a
+/// vector) as grey.
 pub(crate) fn rgb_from_channels(
     path: &Path,
     width: usize,
@@ -94,7 +110,7 @@ pub(crate) fn rgb_from_channels(
         find_channel(channels, "B"),
     ) {
         (Some(r), Some(g), Some(b)) => (r, g, b),
-        _ => match find_channel(channels, "Y") {
+        _ => match find_luminance(channels) {
             Some(y) => (y, y, y),
             None => {
                 return Err(ImageError::NoRgbChannels {
@@ -143,6 +159,22 @@ mod tests {
             .write()
             .to_file(path)
             .unwrap();
+    }
+
+    #[test]
+    fn a_vector_component_is_not_taken_for_grey() {
+        let p = Path::new("aov.exr");
+        let mut c = Channels::new();
+        for name in ["P.X", "P.Y", "P.Z", "depth"] {
+            c.insert(name.to_string(), vec![1.0]);
+        }
+        assert!(matches!(
+            rgb_from_channels(p, 1, 1, &c),
+            Err(ImageError::NoRgbChannels { .. })
+        ));
+        c.insert("beauty.Y".to_string(), vec![0.25]);
+        let grey = rgb_from_channels(p, 1, 1, &c).unwrap();
+        assert_eq!(grey.pixels[0], [0.25; 3]);
     }
 
     #[test]

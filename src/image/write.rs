@@ -50,7 +50,7 @@ pub fn check_output_path(path: &Path) -> Result<(), ImageError> {
         _ => Path::new("."),
     };
     if dir.is_dir() {
-        Ok(())
+        super::check_writable(path)
     } else {
         Err(ImageError::Io {
             path: path.to_path_buf(),

@@ -91,6 +91,13 @@ fn decode(
             .samplers
             .get(si)
             .ok_or_else(|| format!("{what}: sampler {si} does not exist"))?;
+        let node = channel.target.node.value();
+        if node >= ctx.root.nodes.len() {
+            return Err(format!(
+                "{what}: targets node {node}, which does not exist (the file has {} nodes)",
+                ctx.root.nodes.len()
+            ));
+        }
         let path = match channel.target.path {
             Checked::Valid(Property::Translation) => ChannelPath::Translation,
             Checked::Valid(Property::Rotation) => ChannelPath::Rotation,

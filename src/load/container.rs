@@ -161,6 +161,17 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Document> {
 /// Runs the `gltf` crate's validation (index ranges, required fields) after the checks its
 /// own hooks assume.
 fn validate(path: &Path, root: &json::Root) -> Result<()> {
+    // glTF 2.x only: a later major version may change what any field means.
+    let major = root.asset.version.split('.').next().unwrap_or("");
+    if major != "2" {
+        return Err(parse_error(
+            path,
+            format!(
+                "asset.version \"{}\": only glTF 2.x is supported",
+                root.asset.version
+            ),
+        ));
+    }
     // The crate's primitive hook indexes `accessors[POSITION]` unchecked: check it first.
     for (mi, mesh) in root.meshes.iter().enumerate() {
         for (pi, prim) in mesh.primitives.iter().enumerate() {
@@ -249,6 +260,23 @@ mod tests {
             let r = parse(Path::new("t.glb"), &bytes[..n]);
             assert!(matches!(r, Err(Error::GltfParse { .. })), "length {n}");
         }
+    }
+
+    #[test]
+    fn other_major_versions_are_refused() {
+        let json = r#"{"asset":{"version":"3.0"}}"#;
+        let e = parse(Path::new("t.gltf"), json.as_bytes())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("only glTF 2.x"), "{e}");
+        assert!(
+            parse(
+                Path::new("t.gltf"),
+                r#"{"asset":{"version":"2.1"}}"#.as_bytes()
+            )
+            .is_ok()
+        );
     }
 
     #[test]

@@ -50,6 +50,13 @@ pub(crate) fn load_materials(ctx: &mut Ctx<'_>) -> Result<(Vec<Material>, Vec<Te
         if strength < 0.0 || er < 0.0 || eg < 0.0 || eb < 0.0 {
             return Err(ctx.invalid(format!("{what} has a negative emission")));
         }
+        let emission = Rgb::new(er, eg, eb) * strength;
+        if !emission.is_finite() {
+            return Err(ctx.invalid(format!(
+                "{what}: emission {:?} × strength {strength} overflows",
+                [er, eg, eb]
+            )));
+        }
         // A zero IOR is glTF's marker for "no refraction"; treat it as air.
         let ior = if ior == 0.0 { 1.0 } else { ior };
         if ior < 1.0 {
@@ -95,7 +102,7 @@ pub(crate) fn load_materials(ctx: &mut Ctx<'_>) -> Result<(Vec<Material>, Vec<Te
             roughness: pbr.roughness_factor.0.clamp(0.0, 1.0),
             transmission: transmission.clamp(0.0, 1.0),
             ior,
-            emission: Rgb::new(er, eg, eb) * strength,
+            emission,
             double_sided: m.double_sided,
         });
     }

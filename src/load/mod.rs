@@ -160,7 +160,7 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         .find(|(_, m)| materials[*m as usize].is_emissive())
     {
         return Err(ctx.invalid(format!(
-            "mesh {mesh}: a primitive with emissive material {m} ({}) has zero area: every triangle is degenerate, so the light cannot emit",
+            "{mesh}: a primitive with emissive material {m} ({}) has zero area: every triangle is degenerate, so the light cannot emit",
             materials[*m as usize].name
         )));
     }

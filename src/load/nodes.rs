@@ -66,6 +66,50 @@ fn local_of(node: &json::Node) -> LocalTransform {
     }
 }
 
+/// Fails unless node `name`'s local transform is one glTF allows: a matrix or T, R, S
+/// (not both), a matrix whose last row is (0, 0, 0, 1), a rotation of non-zero finite
+/// length, finite numbers throughout.
+fn check_local(node: &json::Node, name: &str) -> std::result::Result<(), String> {
+    if let Some(m) = node.matrix {
+        if node.translation.is_some() || node.rotation.is_some() || node.scale.is_some() {
+            return Err(format!(
+                "{name} has both a matrix and translation/rotation/scale (glTF allows one)"
+            ));
+        }
+        if m.iter().any(|v| !v.is_finite()) {
+            return Err(format!("{name} has a matrix with non-finite entries"));
+        }
+        // Column-major: the last row is entries 3, 7, 11, 15.
+        // Exporters round: a last row within 1e-5 of (0, 0, 0, 1) is taken as affine.
+        let row = [m[3], m[7], m[11], m[15] - 1.0];
+        if row.iter().any(|v| v.abs() > 1e-5) {
+            return Err(format!(
+                "{name} has a projective matrix (last row [{}, {}, {}, {}], must be [0, 0, 0, 1])",
+                m[3], m[7], m[11], m[15]
+            ));
+        }
+    }
+    if let Some(q) = node.rotation {
+        let len = Quat::from_array(q.0).length();
+        if !(len.is_finite() && len > 1e-12) {
+            return Err(format!(
+                "{name} has rotation {:?}, which is not a valid quaternion ({})",
+                q.0,
+                if len.is_finite() {
+                    "zero length"
+                } else {
+                    "non-finite length"
+                }
+            ));
+        }
+    }
+    let finite = |v: Option<[f32; 3]>| v.is_none_or(|v| v.iter().all(|x| x.is_finite()));
+    if !finite(node.translation) || !finite(node.scale) {
+        return Err(format!("{name} has a non-finite translation or scale"));
+    }
+    Ok(())
+}
+
 /// The local transform of a node: its matrix, or T × R × S with the rotation normalized.
 fn local_transform(node: &json::Node) -> Mat4 {
     local_of(node).to_mat4()
@@ -111,6 +155,7 @@ fn visit(
         .get(ni)
         .ok_or_else(|| ctx.invalid(format!("node {ni} does not exist")))?;
     let name = label("node", ni, node.name.as_deref());
+    check_local(node, &name).map_err(|m| ctx.invalid(m))?;
     // Guard against cycles and exponential re-use.
     if depth >= MAX_DEPTH {
         return Err(ctx.invalid(format!(
