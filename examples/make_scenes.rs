@@ -9,7 +9,7 @@
 //! Output is deterministic: the same bytes on every run. Every file is written to a
 //! temporary file first and then renamed into place.
 //!
-//! Conventions (docs/CONVENTIONS.md): metres, +Y up, right-handed, cameras look down −Z,
+//! Conventions (README, Conventions): metres, +Y up, right-handed, cameras look down −Z,
 //! front faces wound counter-clockwise seen from the side the normal points to.
 //! Uses only serde_json, glam and std.
 

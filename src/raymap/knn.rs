@@ -5,8 +5,9 @@
 //! padded box (the box distance; `∞`, i.e. skipped, when the tangent plane misses the box or
 //! a front-side query meets a node whose direction bounds hold no `d·n < 0`), and a bounded
 //! set of the k best candidates. The search stops when the smallest key exceeds the
-//! current k-th distance. Candidates are ordered by `(distance, key)`, so the answer is the
-//! unique k smallest under that order: independent of tree shape, budget and warm start.
+//! current k-th distance. Candidates are ordered by distance, then [`tie_key`], then key
+//! bits, so the answer is the unique k smallest under that order: independent of tree
+//! shape, budget and warm start.
 //!
 //! # Why the box bound is exact
 //! A node's bound is only valid if the point that realises the metric lies on the indexed
