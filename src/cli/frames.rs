@@ -25,9 +25,15 @@ pub fn parse_frame_range(s: &str) -> Result<FrameRange, String> {
         return Err(format!("`{s}` is not a frame range A..B (half-open)"));
     };
     let num = |t: &str| {
-        t.trim()
-            .parse::<u32>()
-            .map_err(|_| format!("`{t}` in `{s}` is not a frame number"))
+        t.trim().parse::<u32>().map_err(|e| match e.kind() {
+            std::num::IntErrorKind::PosOverflow => {
+                format!(
+                    "`{t}` in `{s}` is too large a frame number (at most {})",
+                    u32::MAX
+                )
+            }
+            _ => format!("`{t}` in `{s}` is not a frame number"),
+        })
     };
     let start = num(a)?;
     let end = if b.trim().is_empty() {
@@ -309,6 +315,8 @@ mod tests {
         assert!(parse_frame_range("3..3").is_err());
         assert!(parse_frame_range("3").is_err());
         assert!(parse_frame_range("a..4").is_err());
+        let e = parse_frame_range("1000000000000..").unwrap_err();
+        assert!(e.contains("too large"), "{e}");
     }
 
     #[test]
