@@ -438,17 +438,39 @@ impl RayMap {
 /// `q.point` to some point of `s`, so node bounds stay valid.
 #[inline(always)]
 pub(crate) fn knn_score_seg(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f32> {
+    match q.metric {
+        Metric::TangentPlane => knn_score_as::<TANGENT_PLANE>(s, q, extension),
+        Metric::Segment => knn_score_as::<SEGMENT>(s, q, extension),
+        Metric::Line => knn_score_as::<LINE>(s, q, extension),
+    }
+}
+
+/// [`Metric`] as a constant parameter, so that a leaf scan is compiled once per metric
+/// with the metric's branch taken out of the loop.
+const TANGENT_PLANE: u8 = 0;
+const SEGMENT: u8 = 1;
+const LINE: u8 = 2;
+
+/// [`knn_score_seg`] for the metric `M` (`q.metric` must be it).
+#[inline(always)]
+fn knn_score_as<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f32> {
+    let metric = match M {
+        TANGENT_PLANE => Metric::TangentPlane,
+        SEGMENT => Metric::Segment,
+        _ => Metric::Line,
+    };
+    debug_assert_eq!(metric, q.metric);
     if q.front_side && dot3(s.d, q.normal) >= 0.0 {
         return None;
     }
     let x = q.point;
     // The ray's end, one extension before the indexed end.
     let end = s.t1 - extension;
-    match q.metric {
+    match metric {
         // The crossing (or the line's foot) is one point: it is reached once the
         // extension covers it.
         Metric::TangentPlane | Metric::Line => {
-            let (d, t) = match q.metric {
+            let (d, t) = match metric {
                 Metric::TangentPlane => s.plane_crossing(x, q.normal)?,
                 _ if q.half_space => s.front_part(x, q.normal)?.line_foot(x)?,
                 _ => s.line_foot(x)?,
@@ -496,6 +518,41 @@ fn prefetch_leaf(kind: &NodeKind) {
             _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
             _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(128));
             _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(192));
+        }
+    }
+}
+
+/// What scanning one leaf needs of the search.
+struct LeafScan<'a, 's> {
+    q: &'a KnnQuery,
+    extension: f32,
+    store: &'a PathStore,
+    check_store: bool,
+    best: &'a mut Best<'s>,
+    offered: &'a mut KeySet,
+    stats: &'a mut QueryStats,
+}
+
+impl LeafScan<'_, '_> {
+    /// Scores the leaf's copies under metric `M`; only a ray that beats the k-th is
+    /// checked for repeats.
+    #[inline(always)]
+    fn run<const M: u8>(&mut self, refs: &[super::leaf_ray::LeafRay]) {
+        let mut bound = self.best.bound();
+        for r in refs {
+            let Some(d) = knn_score_as::<M>(&r.seg, self.q, self.extension) else {
+                continue;
+            };
+            if d > bound
+                || (self.check_store && self.store.ray(r.key).is_none())
+                || !self.offered.insert(r.key)
+            {
+                continue;
+            }
+            self.stats.rays_scored += 1;
+            self.best
+                .offer(Cand::new(d, tie_key(r.seg.o, r.seg.d), r.key));
+            bound = self.best.bound();
         }
     }
 }
@@ -594,23 +651,20 @@ fn knn_pass<A: Access>(
         let n = &map.arena.nodes[node as usize];
         match &n.kind {
             NodeKind::Leaf { refs, .. } => {
-                // Score the copies; only a ray that beats the k-th is checked for repeats.
                 base.stats.rays_tested += refs.len() as u32;
-                let mut bound = best.bound();
-                let extension = map.settings.extension;
-                for r in refs {
-                    let Some(d) = knn_score_seg(&r.seg, q, extension) else {
-                        continue;
-                    };
-                    if d > bound
-                        || (check_store && store.ray(r.key).is_none())
-                        || !offered.insert(r.key)
-                    {
-                        continue;
-                    }
-                    base.stats.rays_scored += 1;
-                    best.offer(Cand::new(d, tie_key(r.seg.o, r.seg.d), r.key));
-                    bound = best.bound();
+                let mut scan = LeafScan {
+                    q,
+                    extension: map.settings.extension,
+                    store,
+                    check_store,
+                    best: &mut best,
+                    offered,
+                    stats: &mut base.stats,
+                };
+                match q.metric {
+                    Metric::TangentPlane => scan.run::<TANGENT_PLANE>(refs),
+                    Metric::Segment => scan.run::<SEGMENT>(refs),
+                    Metric::Line => scan.run::<LINE>(refs),
                 }
             }
             NodeKind::Spatial { children, .. } | NodeKind::Directional { children, .. } => {
