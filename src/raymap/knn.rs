@@ -539,8 +539,9 @@ impl LeafScan<'_, '_> {
     #[inline(always)]
     fn run<const M: u8>(&mut self, refs: &[super::leaf_ray::LeafRay]) {
         let mut bound = self.best.bound();
+        let mut reject = reject_above(bound);
         for r in refs {
-            let Some(d) = knn_score_as::<M>(&r.seg, self.q, self.extension) else {
+            let Some(d) = knn_score_below::<M>(&r.seg, self.q, self.extension, reject) else {
                 continue;
             };
             if d > bound
@@ -553,8 +554,51 @@ impl LeafScan<'_, '_> {
             self.best
                 .offer(Cand::new(d, tie_key(r.seg.o, r.seg.d), r.key));
             bound = self.best.bound();
+            reject = reject_above(bound);
         }
     }
+}
+
+/// A squared distance above which a ray's distance is certainly above `bound`: `bound²`
+/// with a margin of 2⁻²⁰ that covers the rounding of the square and of the square root.
+#[inline(always)]
+fn reject_above(bound: f32) -> f32 {
+    bound * bound * (1.0 + 1.0 / 1_048_576.0)
+}
+
+/// [`knn_score_as`], or `None` early for a ray whose squared distance exceeds `reject`
+/// (so whose distance exceeds the bound it was made from): the square root is then
+/// skipped. A score it returns is the same bits as `knn_score_as`'s.
+#[inline(always)]
+fn knn_score_below<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32, reject: f32) -> Option<f32> {
+    if q.radius_extension || M == LINE {
+        return knn_score_as::<M>(s, q, extension);
+    }
+    if q.front_side && dot3(s.d, q.normal) >= 0.0 {
+        return None;
+    }
+    let x = q.point;
+    let v = if M == TANGENT_PLANE {
+        let dn = dot3(s.d, q.normal);
+        if dn == 0.0 {
+            return None;
+        }
+        let t = dot3(x - s.o, q.normal) / dn;
+        if !(t >= s.t0 && t <= s.t1) {
+            return None;
+        }
+        s.at(t) - x
+    } else {
+        let f = if q.half_space {
+            s.front_part(x, q.normal)?
+        } else {
+            *s
+        };
+        let t = dot3(x - f.o, f.d).clamp(f.t0, f.t1);
+        f.at(t) - x
+    };
+    let d2 = v.length_squared();
+    (d2 <= reject).then(|| d2.sqrt())
 }
 
 /// The best-first kNN traversal shared by every mode.
@@ -706,6 +750,56 @@ mod tests {
 
     fn key(i: u64) -> RayKey {
         RayKey::from(KeyData::from_ffi((1 << 32) | i))
+    }
+
+    #[test]
+    fn early_rejection_keeps_every_score_below_the_bound_bit_for_bit() {
+        use crate::sampling::{CounterRng, Domain};
+        let mut rng = CounterRng::new(Domain::Misc, 9, 0, 0);
+        let mut v = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
+        let (mut kept, mut rejected) = (0, 0);
+        for i in 0..20_000 {
+            let s = Seg {
+                o: v(),
+                d: v().normalize_or(Vec3::X),
+                t0: 0.0,
+                t1: 0.5 + (i % 7) as f32 * 0.3,
+            };
+            let metric = [Metric::TangentPlane, Metric::Segment, Metric::Line][i % 3];
+            let mut q = KnnQuery::surface(v() * 0.5, v().normalize_or(Vec3::Y), metric, 8);
+            q.front_side = i % 5 != 0;
+            q.half_space = metric == Metric::Segment && i % 4 != 0;
+            let bound = [0.05, 0.3, 1.0, f32::INFINITY][i % 4];
+            let reject = reject_above(bound);
+            let (full, early) = match metric {
+                Metric::TangentPlane => (
+                    knn_score_as::<TANGENT_PLANE>(&s, &q, 0.0),
+                    knn_score_below::<TANGENT_PLANE>(&s, &q, 0.0, reject),
+                ),
+                Metric::Segment => (
+                    knn_score_as::<SEGMENT>(&s, &q, 0.0),
+                    knn_score_below::<SEGMENT>(&s, &q, 0.0, reject),
+                ),
+                Metric::Line => (
+                    knn_score_as::<LINE>(&s, &q, 0.0),
+                    knn_score_below::<LINE>(&s, &q, 0.0, reject),
+                ),
+            };
+            match (full, early) {
+                (Some(a), Some(b)) => assert_eq!(a.to_bits(), b.to_bits()),
+                (Some(a), None) => {
+                    assert!(a > bound, "{a} rejected below {bound}");
+                    rejected += 1;
+                }
+                (None, None) => {}
+                (None, Some(b)) => panic!("{b} scored for a ray that does not count"),
+            }
+            kept += usize::from(early.is_some());
+        }
+        assert!(
+            kept > 1000 && rejected > 1000,
+            "{kept} kept, {rejected} rejected"
+        );
     }
 
     #[test]
