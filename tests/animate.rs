@@ -221,6 +221,9 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
     let file_as_dir = dir.path().join("bad.json").join("f_####.png");
     let single = dir.path().join("single.png");
     let bad = bad_anim.to_string_lossy().into_owned();
+    let in_dir = dir.path().join("d_##").join("x.png");
+    let stats_on_frame = dir.path().join("f_0001.png");
+    let stats_on_frame = stats_on_frame.to_string_lossy().into_owned();
     let cases: Vec<(&Path, Vec<&str>, &str)> = vec![
         (&pattern, vec!["--frames", "5..2"], "5..2"),
         (&pattern, vec!["--frames", "0..500"], "97 frames"),
@@ -233,17 +236,13 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
         ),
         (&file_as_dir, vec!["--frames", "0..2"], "is not a directory"),
         (&single, vec!["--frames", "0..2"], "`#`"),
+        (&in_dir, vec!["--frames", "0..2"], "not in a directory"),
+        (
+            &pattern,
+            vec!["--frames", "0..2", "--stats", &stats_on_frame],
+            "also the output of frame 1",
+        ),
     ];
-    let in_dir = dir.path().join("d_##").join("x.png");
-    let stats_on_frame = dir.path().join("f_0001.png");
-    let stats_on_frame = stats_on_frame.to_string_lossy().into_owned();
-    let mut cases = cases;
-    cases.push((&in_dir, vec!["--frames", "0..2"], "not in a directory"));
-    cases.push((
-        &pattern,
-        vec!["--frames", "0..2", "--stats", &stats_on_frame],
-        "also the output of frame 1",
-    ));
     for (out, extra, needle) in cases {
         let o = animate(out, &extra);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -486,17 +486,19 @@ impl RayMap {
 fn plan_directional(segs: &[LeafRay], b: &Aabb) -> Option<Plan> {
     let n = segs.len();
     let inside = |p: Vec3| p.cmpge(b.min).all() && p.cmple(b.max).all();
-    // Per component: Σ over rays of (ends inside − starts inside), signed by d's sign.
-    let mut separation = [0i64; 3];
+    // Per component: Σ over rays of (ends inside − starts inside), signed by d's sign, and
+    // the rays with a negative component.
+    let (mut separation, mut negative) = ([0i64; 3], [0usize; 3]);
     for r in segs {
         let arrives = i64::from(inside(r.seg.at(r.seg.t1))) - i64::from(inside(r.seg.at(r.seg.t0)));
-        for (a, s) in separation.iter_mut().enumerate() {
-            *s += if r.seg.d[a] < 0.0 { arrives } else { -arrives };
+        for a in 0..3 {
+            let neg = r.seg.d[a] < 0.0;
+            separation[a] += if neg { arrives } else { -arrives };
+            negative[a] += usize::from(neg);
         }
     }
     let mut best: Option<(usize, (i64, usize))> = None;
-    for (axis, sep) in separation.iter().enumerate() {
-        let neg = segs.iter().filter(|r| r.seg.d[axis] < 0.0).count();
+    for (axis, (sep, &neg)) in separation.iter().zip(&negative).enumerate() {
         let balance = neg.min(n - neg);
         let score = (sep.abs(), balance);
         if balance > 0 && best.is_none_or(|(_, b)| score > b) {

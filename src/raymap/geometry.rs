@@ -124,8 +124,17 @@ impl Seg {
     #[inline(always)]
     #[must_use]
     pub fn closest(&self, x: Vec3) -> (f32, f32) {
+        let (d2, t) = self.closest_squared(x);
+        (d2.sqrt(), t)
+    }
+
+    /// [`Seg::closest`] with the distance squared (its square root is that distance, bit
+    /// for bit).
+    #[inline(always)]
+    #[must_use]
+    pub fn closest_squared(&self, x: Vec3) -> (f32, f32) {
         let t = dot3(x - self.o, self.d).clamp(self.t0, self.t1);
-        ((self.at(t) - x).length(), t)
+        ((self.at(t) - x).length_squared(), t)
     }
 
     /// Distance from `x` to the supporting line and the foot's parameter, defined only when
@@ -150,12 +159,21 @@ impl Seg {
     #[inline(always)]
     #[must_use]
     pub fn plane_crossing(&self, x: Vec3, n: Vec3) -> Option<(f32, f32)> {
+        self.plane_crossing_squared(x, n)
+            .map(|(d2, t)| (d2.sqrt(), t))
+    }
+
+    /// [`Seg::plane_crossing`] with the distance squared (its square root is that distance,
+    /// bit for bit).
+    #[inline(always)]
+    #[must_use]
+    pub fn plane_crossing_squared(&self, x: Vec3, n: Vec3) -> Option<(f32, f32)> {
         let dn = dot3(self.d, n);
         if dn == 0.0 {
             return None;
         }
         let t = dot3(x - self.o, n) / dn;
-        (t >= self.t0 && t <= self.t1).then(|| ((self.at(t) - x).length(), t))
+        (t >= self.t0 && t <= self.t1).then(|| ((self.at(t) - x).length_squared(), t))
     }
 
     /// The part of the interval on the front side of the plane through `x` with unit

@@ -439,9 +439,9 @@ impl RayMap {
 #[inline(always)]
 pub(crate) fn knn_score_seg(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f32> {
     match q.metric {
-        Metric::TangentPlane => knn_score_as::<TANGENT_PLANE>(s, q, extension),
-        Metric::Segment => knn_score_as::<SEGMENT>(s, q, extension),
-        Metric::Line => knn_score_as::<LINE>(s, q, extension),
+        Metric::TangentPlane => knn_score_as::<TANGENT_PLANE>(s, q, extension, f32::INFINITY),
+        Metric::Segment => knn_score_as::<SEGMENT>(s, q, extension, f32::INFINITY),
+        Metric::Line => knn_score_as::<LINE>(s, q, extension, f32::INFINITY),
     }
 }
 
@@ -451,9 +451,12 @@ const TANGENT_PLANE: u8 = 0;
 const SEGMENT: u8 = 1;
 const LINE: u8 = 2;
 
-/// [`knn_score_seg`] for the metric `M` (`q.metric` must be it).
+/// [`knn_score_seg`] for the metric `M` (`q.metric` must be it), or `None` early, before
+/// the square root, for a disc or (unextended) segment score whose square exceeds
+/// `reject`: made by [`reject_above`] from a bound, it drops only rays scoring above that
+/// bound (`∞` drops none). A score it returns does not depend on `reject`.
 #[inline(always)]
-fn knn_score_as<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f32> {
+fn knn_score_as<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32, reject: f32) -> Option<f32> {
     let metric = match M {
         TANGENT_PLANE => Metric::TangentPlane,
         SEGMENT => Metric::Segment,
@@ -471,7 +474,14 @@ fn knn_score_as<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f3
         // extension covers it.
         Metric::TangentPlane | Metric::Line => {
             let (d, t) = match metric {
-                Metric::TangentPlane => s.plane_crossing(x, q.normal)?,
+                Metric::TangentPlane => {
+                    let (d2, t) = s.plane_crossing_squared(x, q.normal)?;
+                    // The score is never below the crossing's distance.
+                    if d2 > reject {
+                        return None;
+                    }
+                    (d2.sqrt(), t)
+                }
                 _ if q.half_space => s.front_part(x, q.normal)?.line_foot(x)?,
                 _ => s.line_foot(x)?,
             };
@@ -487,7 +497,11 @@ fn knn_score_as<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32) -> Option<f3
             } else {
                 *s
             };
-            let (d, t) = f.closest(x);
+            let (d2, t) = f.closest_squared(x);
+            if !q.radius_extension && d2 > reject {
+                return None;
+            }
+            let d = d2.sqrt();
             if !q.radius_extension || t - end <= d {
                 return Some(d);
             }
@@ -541,7 +555,7 @@ impl LeafScan<'_, '_> {
         let mut bound = self.best.bound();
         let mut reject = reject_above(bound);
         for r in refs {
-            let Some(d) = knn_score_below::<M>(&r.seg, self.q, self.extension, reject) else {
+            let Some(d) = knn_score_as::<M>(&r.seg, self.q, self.extension, reject) else {
                 continue;
             };
             if d > bound
@@ -564,41 +578,6 @@ impl LeafScan<'_, '_> {
 #[inline(always)]
 fn reject_above(bound: f32) -> f32 {
     bound * bound * (1.0 + 1.0 / 1_048_576.0)
-}
-
-/// [`knn_score_as`], or `None` early for a ray whose squared distance exceeds `reject`
-/// (so whose distance exceeds the bound it was made from): the square root is then
-/// skipped. A score it returns is the same bits as `knn_score_as`'s.
-#[inline(always)]
-fn knn_score_below<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32, reject: f32) -> Option<f32> {
-    if q.radius_extension || M == LINE {
-        return knn_score_as::<M>(s, q, extension);
-    }
-    if q.front_side && dot3(s.d, q.normal) >= 0.0 {
-        return None;
-    }
-    let x = q.point;
-    let v = if M == TANGENT_PLANE {
-        let dn = dot3(s.d, q.normal);
-        if dn == 0.0 {
-            return None;
-        }
-        let t = dot3(x - s.o, q.normal) / dn;
-        if !(t >= s.t0 && t <= s.t1) {
-            return None;
-        }
-        s.at(t) - x
-    } else {
-        let f = if q.half_space {
-            s.front_part(x, q.normal)?
-        } else {
-            *s
-        };
-        let t = dot3(x - f.o, f.d).clamp(f.t0, f.t1);
-        f.at(t) - x
-    };
-    let d2 = v.length_squared();
-    (d2 <= reject).then(|| d2.sqrt())
 }
 
 /// The best-first kNN traversal shared by every mode.
@@ -769,20 +748,21 @@ mod tests {
             let mut q = KnnQuery::surface(v() * 0.5, v().normalize_or(Vec3::Y), metric, 8);
             q.front_side = i % 5 != 0;
             q.half_space = metric == Metric::Segment && i % 4 != 0;
+            q.radius_extension = i % 7 == 1;
             let bound = [0.05, 0.3, 1.0, f32::INFINITY][i % 4];
             let reject = reject_above(bound);
             let (full, early) = match metric {
                 Metric::TangentPlane => (
-                    knn_score_as::<TANGENT_PLANE>(&s, &q, 0.0),
-                    knn_score_below::<TANGENT_PLANE>(&s, &q, 0.0, reject),
+                    knn_score_as::<TANGENT_PLANE>(&s, &q, 0.0, f32::INFINITY),
+                    knn_score_as::<TANGENT_PLANE>(&s, &q, 0.0, reject),
                 ),
                 Metric::Segment => (
-                    knn_score_as::<SEGMENT>(&s, &q, 0.0),
-                    knn_score_below::<SEGMENT>(&s, &q, 0.0, reject),
+                    knn_score_as::<SEGMENT>(&s, &q, 0.0, f32::INFINITY),
+                    knn_score_as::<SEGMENT>(&s, &q, 0.0, reject),
                 ),
                 Metric::Line => (
-                    knn_score_as::<LINE>(&s, &q, 0.0),
-                    knn_score_below::<LINE>(&s, &q, 0.0, reject),
+                    knn_score_as::<LINE>(&s, &q, 0.0, f32::INFINITY),
+                    knn_score_as::<LINE>(&s, &q, 0.0, reject),
                 ),
             };
             match (full, early) {
