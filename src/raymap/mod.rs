@@ -4,7 +4,10 @@
 //!
 //! The tree never sees scene types. Its leaves store [`RayKey`]s with a copy of each ray's
 //! indexed segment (see `leaf_ray.rs`) and check keys against the `&PathStore` passed to
-//! every call, so the store must be the one the map indexes.
+//! every call, so the store must be the one the map indexes. Rays removed from the store
+//! are told to the map ([`RayMap::patch`], [`RayMap::remove`]) or left for its queries to
+//! skip as stale; a map told of every removal skips the store lookups (see
+//! `liveness.rs`).
 //!
 //! # What is indexed
 //! Ray `o + t·d` (unit `d`, metres) is indexed over its *indexed interval*: `[0, length +
@@ -41,6 +44,7 @@ pub(crate) mod geometry;
 mod key_set;
 pub(crate) mod knn;
 mod leaf_ray;
+mod liveness;
 mod node;
 mod patch;
 mod range;
@@ -166,9 +170,10 @@ pub struct RayMap {
     deferred: patch::RemovedSet,
     /// Upper bound of the stale references those keys hold.
     deferred_refs: usize,
-    /// [`PathStore::removals`] when the map was built: while the store still reports it,
-    /// no key of the map can be stale.
-    built_at_removals: u64,
+    /// Store removals the map accounts for: [`PathStore::removals`] when it was built, plus
+    /// every removed ray it was told of since. While the store reports this count, the
+    /// map's only stale keys are the deferred ones (see `liveness.rs`).
+    told_removals: u64,
 }
 
 impl RayMap {
@@ -208,7 +213,7 @@ impl RayMap {
             walk_nodes: Vec::new(),
             deferred: patch::RemovedSet::default(),
             deferred_refs: 0,
-            built_at_removals: store.removals(),
+            told_removals: store.removals(),
         };
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());
@@ -284,11 +289,17 @@ impl RayMap {
         clip_interval(ray.origin, ray.dir, 0.0, end, &self.bounds)
     }
 
-    /// True when `store` may have removed rays this map still references (it has removed
-    /// some since the map was built); false means every key of the map is live.
+    /// How queries over `store` tell live keys from stale ones (see `liveness.rs`).
     #[inline]
-    pub(crate) fn may_hold_stale_keys(&self, store: &PathStore) -> bool {
-        store.removals() != self.built_at_removals
+    pub(crate) fn liveness<'a>(&'a self, store: &'a PathStore) -> liveness::Liveness<'a> {
+        use liveness::Liveness;
+        if store.removals() != self.told_removals {
+            Liveness::Store(store)
+        } else if self.deferred.is_empty() {
+            Liveness::All
+        } else {
+            Liveness::AllBut(&self.deferred)
+        }
     }
 
     /// The ray as an indexed segment.

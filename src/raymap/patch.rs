@@ -126,7 +126,7 @@ impl RemovedSet {
     }
 
     #[inline]
-    fn contains(&self, k: RayKey) -> bool {
+    pub(crate) fn contains(&self, k: RayKey) -> bool {
         let s = slot(k);
         self.bits
             .get(s / 64)
@@ -149,8 +149,9 @@ fn version(k: RayKey) -> u32 {
 }
 
 impl RayMap {
-    /// Removes every reference to the rays `removed` (keys with the values they had, as
-    /// [`PathStore::truncate_path`] returns them; the store may have dropped them), then
+    /// Removes every reference to the rays `removed` (rays the store removed, each told
+    /// once: keys with the values they had, as [`PathStore::truncate_path`] returns them),
+    /// then
     /// indexes the live rays `added` of `store` (keys not indexed yet) in their order.
     /// Large leaves may keep removed rays as stale references for a while (see the module
     /// docs); answers are as if they were gone.
@@ -177,8 +178,8 @@ impl RayMap {
         stats
     }
 
-    /// Removes every reference to the rays `rays` (keys with the values they had, e.g. from
-    /// [`PathStore::truncate_path`]; the store may already have dropped them). Same answers
+    /// Removes every reference to the rays `rays` (rays the store removed, each told once:
+    /// keys with the values they had, e.g. from [`PathStore::truncate_path`]). Same answers
     /// as calling [`RayMap::remove`] for each; large leaves may keep them as stale
     /// references for a while (see the module docs). Returns the number of references
     /// dropped now.
@@ -189,20 +190,26 @@ impl RayMap {
     /// The patch itself: drops the references of `removed` (or defers them), appends
     /// `new_refs`.
     fn apply_patch(&mut self, removed: &[(RayKey, StoredRay)], new_refs: &[LeafRay]) -> PatchStats {
-        let old_segs: Vec<(RayKey, Seg)> = removed
-            .par_iter()
-            .with_min_len(WALK_CHUNK)
-            .filter_map(|&(key, ref ray)| Some((key, self.seg(ray)?)))
-            .collect();
         let nodes = self.arena.nodes.len();
+        // Every key of `removed` names a ray the store removed (see `liveness.rs`).
+        self.told_removals += removed.len() as u64;
 
         // Removed references per leaf: found by walking the removed rays, or `u32::MAX`
         // ("filter, count unknown") for every leaf when walking would cost more than
         // scanning all references (a walk costs about as much as filtering
-        // `WALK_COST_REFS` references).
-        let walk = old_segs.len().saturating_mul(WALK_COST_REFS) < self.ref_total;
+        // `WALK_COST_REFS` references). The segments are only needed for the walk.
+        let walk = removed.len().saturating_mul(WALK_COST_REFS) < self.ref_total;
+        let old_segs: Vec<(RayKey, Seg)> = if walk {
+            removed
+                .par_iter()
+                .with_min_len(WALK_CHUNK)
+                .filter_map(|&(key, ref ray)| Some((key, self.seg(ray)?)))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let mut removals: Vec<u32> = vec![
-            if walk || old_segs.is_empty() {
+            if walk || removed.is_empty() {
                 0
             } else {
                 u32::MAX
@@ -241,7 +248,11 @@ impl RayMap {
 
         // The new references grouped by leaf in batch order (a counting sort): leaf `i`
         // takes `new_refs[j]` for `j` in `order[run[i].0..run[i].1]`.
-        let parts = self.reached_leaves(new_refs, |r| &r.seg);
+        // The removed keys' set is built meanwhile (a pass over memory of its own).
+        let (parts, gone) = rayon::join(
+            || self.reached_leaves(new_refs, |r| &r.seg),
+            || RemovedSet::from_keys(removed.iter().map(|(k, _)| *k)),
+        );
         let mut run: Vec<(u32, u32)> = vec![(0, 0); nodes];
         for &(leaf, _) in parts.iter().flatten() {
             run[leaf as usize].1 += 1;
@@ -259,7 +270,6 @@ impl RayMap {
             *end += 1;
         }
 
-        let gone = RemovedSet::from_keys(removed.iter().map(|(k, _)| *k));
         let settings = self.settings;
         let deferred = &self.deferred;
         let (refs_removed, refs_added, leaves_touched) = self
@@ -267,7 +277,6 @@ impl RayMap {
             .nodes
             .par_iter_mut()
             .zip(removals.par_iter().zip(run.par_iter()))
-            .with_min_len(64)
             .map(|(node, (&c, &(a, b)))| {
                 let NodeKind::Leaf {
                     refs,
@@ -529,6 +538,13 @@ mod tests {
                 map.reference_count()
             );
             most_stale = most_stale.max(stale);
+            // Told of every removal, the map checks keys against its deferred set only.
+            let told = match map.liveness(&store) {
+                crate::raymap::liveness::Liveness::All => stale == 0,
+                crate::raymap::liveness::Liveness::AllBut(_) => stale > 0,
+                crate::raymap::liveness::Liveness::Store(_) => false,
+            };
+            assert!(told, "round {round}: {stale} stale references");
             if round % 4 != 3 {
                 continue;
             }
@@ -548,6 +564,13 @@ mod tests {
                     k
                 };
                 assert_eq!(keys(&mut a), keys(&mut f));
+                let aabb = Aabb::new(x - 0.15, x + Vec3::new(0.1, 0.2, 0.05));
+                let (mut a, mut f) = (Vec::new(), Vec::new());
+                map.rays_in_box_frozen(&store, aabb, &mut scratch, &mut a);
+                fresh.rays_in_box(&store, aabb, &mut scratch, &mut f);
+                a.sort_unstable();
+                f.sort_unstable();
+                assert_eq!(a, f);
                 let knn = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
                 let (mut a, mut f) = (Vec::new(), Vec::new());
                 let mut state = KnnState::new();
