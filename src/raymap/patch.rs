@@ -2,9 +2,11 @@
 //! (tens of thousands of rays out, as many in).
 //!
 //! One ray at a time ([`RayMap::insert`], [`RayMap::remove`]) each walk writes to the
-//! nodes it passes and each removal scans the leaves it reaches. Here both batches are
-//! walked read-only in parallel (see `walk.rs`), which yields the reached leaves; then
-//! every reached leaf is filtered once against the removed keys and extended with its new
+//! nodes it passes and each removal scans the leaves it reaches. Here the added batch is
+//! walked read-only in parallel (see `walk.rs`), which yields the leaves it reaches, and so
+//! is the removed batch when that pays: removals that reach most leaves anyway (a reshot
+//! path's rays spread over the whole map) filter every leaf instead of walking. Then
+//! every such leaf is filtered once against the removed keys and extended with its new
 //! references, leaves in parallel; last, the direction bounds of the interior nodes are
 //! grown bottom-up to hold their children's. Whatever the thread count, the references
 //! come out in the same order.
@@ -38,12 +40,19 @@ use crate::paths::{PathStore, RayKey, StoredRay};
 /// Rays per parallel walk task (large enough to amortise the task, small enough to balance).
 const WALK_CHUNK: usize = 4096;
 
-/// References one removal walk costs as much as filtering. Measured on the bundled
+/// References one removal walk costs as much as filtering, per removed ray (the rule of
+/// maps that defer large leaves' removals, and of batches whose reach is unknown; see
+/// `walks_removals`). Measured on the bundled
 /// animations: walking 47,000 rays of the block slide through its tree took 21 ms on one
 /// thread (≈ 0.45 µs a ray); filtering the large room's 708,000 references took ≈ 5 ms on
 /// two (≈ 14 ns of thread time a reference). Both bundled cases fall far from the
 /// crossover.
 const WALK_COST_REFS: usize = 32;
+
+/// References one leaf reached by a removal walk costs as much as filtering, in a refined
+/// map (block slide render maps: walking 43,000 rays to 549,000 leaves took 23–30 ms on
+/// two threads, filtering 3.3 M references 18–40 ms).
+const WALK_COST_PER_LEAF: f64 = 8.0;
 
 /// Leaves holding at least this many references (4 × the default leaf size: leaves that
 /// a query reaching them would split) defer their filtering.
@@ -73,6 +82,9 @@ pub struct PatchStats {
     pub refs_deferred: usize,
     /// True when this patch filtered every leaf holding deferred references.
     pub flushed: bool,
+    /// True when the removed rays were walked to the leaves holding them; false when every
+    /// leaf was filtered instead (see the module docs).
+    pub walked: bool,
 }
 
 /// A set of removed ray keys, looked up by slot bit first (almost every kept key fails
@@ -194,11 +206,19 @@ impl RayMap {
         // Every key of `removed` names a ray the store removed (see `liveness.rs`).
         self.told_removals += removed.len() as u64;
 
+        // The leaves each new reference goes to; the removed keys' set is built meanwhile
+        // (a pass over memory of its own).
+        let (parts, gone) = rayon::join(
+            || self.reached_leaves(new_refs, |r| &r.seg),
+            || RemovedSet::from_keys(removed.iter().map(|(k, _)| *k)),
+        );
+
         // Removed references per leaf: found by walking the removed rays, or `u32::MAX`
-        // ("filter, count unknown") for every leaf when walking would cost more than
-        // scanning all references (a walk costs about as much as filtering
-        // `WALK_COST_REFS` references). The segments are only needed for the walk.
-        let walk = removed.len().saturating_mul(WALK_COST_REFS) < self.ref_total;
+        // ("filter, count unknown") for every leaf when walking would not pay (see
+        // `walks_removals`). The segments are only needed for the walk.
+        let reached_per_ray = (!new_refs.is_empty())
+            .then(|| parts.iter().map(Vec::len).sum::<usize>() as f64 / new_refs.len() as f64);
+        let walk = self.walks_removals(removed.len(), reached_per_ray);
         let old_segs: Vec<(RayKey, Seg)> = if walk {
             removed
                 .par_iter()
@@ -248,11 +268,6 @@ impl RayMap {
 
         // The new references grouped by leaf in batch order (a counting sort): leaf `i`
         // takes `new_refs[j]` for `j` in `order[run[i].0..run[i].1]`.
-        // The removed keys' set is built meanwhile (a pass over memory of its own).
-        let (parts, gone) = rayon::join(
-            || self.reached_leaves(new_refs, |r| &r.seg),
-            || RemovedSet::from_keys(removed.iter().map(|(k, _)| *k)),
-        );
         let mut run: Vec<(u32, u32)> = vec![(0, 0); nodes];
         for &(leaf, _) in parts.iter().flatten() {
             run[leaf as usize].1 += 1;
@@ -332,7 +347,30 @@ impl RayMap {
             leaves_touched,
             refs_deferred,
             flushed: flush,
+            walked: walk,
         }
+    }
+
+    /// Whether a patch finds the leaves holding its `removed` rays by walking them (else it
+    /// filters every leaf). `reached_per_ray` is the mean number of leaves a ray of the
+    /// batch reaches (the added rays', which replace the removed ones), when known.
+    ///
+    /// Walking costs about [`WALK_COST_PER_LEAF`] filtered references per leaf reached.
+    /// A map that defers large leaves' removals filters little after a walk, so the walk
+    /// pays while it costs less than filtering everything; else every reached leaf is
+    /// filtered whole, and the walk pays only for the references of the leaves it spares:
+    /// about `e^(−reached / leaves)` of them when removals spread over the map, as a
+    /// reshot path's rays do. On the block slide's render maps (50,000 nodes, 3.4 M
+    /// references, 43,000 rays out reaching 549,000 leaves) the walk took 23–30 ms and
+    /// spared 4 % of the leaves.
+    fn walks_removals(&self, removed: usize, reached_per_ray: Option<f64>) -> bool {
+        let (Some(per_ray), false) = (reached_per_ray, self.settings.defer_large_leaf_removals)
+        else {
+            return removed.saturating_mul(WALK_COST_REFS) < self.ref_total;
+        };
+        let reached = removed as f64 * per_ray;
+        let spared = self.ref_total as f64 * (-reached / self.leaf_count() as f64).exp();
+        reached * WALK_COST_PER_LEAF < spared
     }
 
     /// Every (leaf, item index) pair of the leaves each item's segment reaches (the walk
@@ -430,35 +468,47 @@ mod tests {
 
     #[test]
     fn a_patch_equals_removing_and_inserting_one_by_one() {
-        let mut store = PathStore::default();
-        for p in 0..40 {
-            store.push_path(0, (p * 30..p * 30 + 30).map(ray).collect::<Vec<_>>());
+        // Many paths cut (removals reach most leaves: every leaf is filtered), or one (its
+        // rays are walked to their leaves).
+        let mut walked = Vec::new();
+        for (step, keep) in [(3, 7), (40, 28)] {
+            let mut store = PathStore::default();
+            for p in 0..40 {
+                store.push_path(0, (p * 30..p * 30 + 30).map(ray).collect::<Vec<_>>());
+            }
+            let settings = RayMapSettings {
+                max_leaf_rays: 4,
+                ..RayMapSettings::default()
+            };
+            let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+            let mut batch = RayMap::build_eager(&store, b, settings);
+            let mut single = batch.clone();
+            let mut gone = Vec::new();
+            let mut added = Vec::new();
+            for p in (0..40).step_by(step) {
+                gone.extend(store.truncate_path(p as u32, keep));
+                let first = 2000 + p * 50;
+                added.extend(store.append_rays(p as u32, (first..first + 20).map(ray)));
+            }
+            single.remove_batch(&gone);
+            for &k in &added {
+                assert!(single.insert(&store, k));
+            }
+            let stats = batch.patch(&store, &gone, &added);
+            walked.push(stats.walked);
+            assert_eq!(stats.rays_indexed, added.len());
+            assert_eq!(batch.reference_count(), single.reference_count());
+            assert!(leaves(&batch) == leaves(&single), "leaf contents differ");
+            batch.validate(&store).unwrap();
+            for (a, b) in batch.arena.nodes.iter().zip(&single.arena.nodes) {
+                assert_eq!((a.dir_min, a.dir_max), (b.dir_min, b.dir_max));
+            }
         }
-        let settings = RayMapSettings {
-            max_leaf_rays: 4,
-            ..RayMapSettings::default()
-        };
-        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
-        let mut batch = RayMap::build_eager(&store, b, settings);
-        let mut single = batch.clone();
-        let mut gone = Vec::new();
-        let mut added = Vec::new();
-        for p in (0..40).step_by(3) {
-            gone.extend(store.truncate_path(p as u32, 7));
-            added.extend(store.append_rays(p as u32, (2000 + p * 50..2000 + p * 50 + 20).map(ray)));
-        }
-        single.remove_batch(&gone);
-        for &k in &added {
-            assert!(single.insert(&store, k));
-        }
-        let stats = batch.patch(&store, &gone, &added);
-        assert_eq!(stats.rays_indexed, added.len());
-        assert_eq!(batch.reference_count(), single.reference_count());
-        assert!(leaves(&batch) == leaves(&single), "leaf contents differ");
-        batch.validate(&store).unwrap();
-        for (a, b) in batch.arena.nodes.iter().zip(&single.arena.nodes) {
-            assert_eq!((a.dir_min, a.dir_max), (b.dir_min, b.dir_max));
-        }
+        assert_eq!(
+            walked,
+            [false, true],
+            "both ways of finding removed references"
+        );
     }
 
     #[test]
