@@ -14,8 +14,8 @@
 //! references the ray: the point lies on the segment, inside the leaf's box, and the leaf
 //! holds every ray whose segment meets its padded box. The entry point is computed from the
 //! ray's segment copy, the same bits in every leaf. So the leaves are tested in parallel
-//! with no set of rays already met, and liveness is checked once per ray (see
-//! `liveness.rs`: the store is asked only when the map was not told of its removals).
+//! with no set of rays already met, and the store is asked once per ray whether it is
+//! live.
 
 use super::RayMap;
 use super::build::{Access, Frozen, Lazy};
@@ -110,7 +110,6 @@ fn box_search<A: Access>(
     // (see the module docs), leaves in parallel chunks, gathered in traversal order.
     let map = acc.map();
     let root = map.arena.nodes[0].bounds;
-    let live = map.liveness(store);
     let found: Vec<Vec<RayKey>> = units
         .par_iter()
         .map(|&(i, start, end)| {
@@ -127,11 +126,8 @@ fn box_search<A: Access>(
                     keys.push(r.key);
                 }
             }
-            // Liveness in a loop of its own, so that store lookups' misses overlap; none
-            // at all when the map knows every key it references is live.
-            if !live.all_live() {
-                keys.retain(|&k| live.is_live(k));
-            }
+            // The store lookups in a loop of their own, so that their misses overlap.
+            keys.retain(|&k| store.ray(k).is_some());
             keys
         })
         .collect();

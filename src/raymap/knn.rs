@@ -602,8 +602,7 @@ fn knn_search<A: Access>(
         return;
     }
     knn_pass(acc, store, q, state, out, coherent, false);
-    let live = acc.map().liveness(store);
-    if !live.all_live() && out.iter().any(|nb| !live.is_live(nb.key)) {
+    if acc.map().may_hold_stale_keys(store) && out.iter().any(|nb| store.ray(nb.key).is_none()) {
         out.clear();
         knn_pass(acc, store, q, state, out, coherent, true);
     }

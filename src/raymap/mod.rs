@@ -4,10 +4,7 @@
 //!
 //! The tree never sees scene types. Its leaves store [`RayKey`]s with a copy of each ray's
 //! indexed segment (see `leaf_ray.rs`) and check keys against the `&PathStore` passed to
-//! every call, so the store must be the one the map indexes. Rays removed from the store
-//! are told to the map ([`RayMap::patch`], [`RayMap::remove`]) or left for its queries to
-//! skip as stale; a map told of every removal skips the store lookups (see
-//! `liveness.rs`).
+//! every call, so the store must be the one the map indexes.
 //!
 //! # What is indexed
 //! Ray `o + t·d` (unit `d`, metres) is indexed over its *indexed interval*: `[0, length +
@@ -44,7 +41,6 @@ pub(crate) mod geometry;
 mod key_set;
 pub(crate) mod knn;
 mod leaf_ray;
-mod liveness;
 mod node;
 mod patch;
 mod range;
@@ -170,10 +166,9 @@ pub struct RayMap {
     deferred: patch::RemovedSet,
     /// Upper bound of the stale references those keys hold.
     deferred_refs: usize,
-    /// Store removals the map accounts for: [`PathStore::removals`] when it was built, plus
-    /// every removed ray it was told of since. While the store reports this count, the
-    /// map's only stale keys are the deferred ones (see `liveness.rs`).
-    told_removals: u64,
+    /// [`PathStore::removals`] when the map was built: while the store still reports it,
+    /// no key of the map can be stale.
+    built_at_removals: u64,
 }
 
 impl RayMap {
@@ -213,7 +208,7 @@ impl RayMap {
             walk_nodes: Vec::new(),
             deferred: patch::RemovedSet::default(),
             deferred_refs: 0,
-            told_removals: store.removals(),
+            built_at_removals: store.removals(),
         };
         // Reference every indexed ray from the root leaf.
         let mut refs = Vec::with_capacity(store.ray_count());
@@ -289,17 +284,11 @@ impl RayMap {
         clip_interval(ray.origin, ray.dir, 0.0, end, &self.bounds)
     }
 
-    /// How queries over `store` tell live keys from stale ones (see `liveness.rs`).
+    /// True when `store` may have removed rays this map still references (it has removed
+    /// some since the map was built); false means every key of the map is live.
     #[inline]
-    pub(crate) fn liveness<'a>(&'a self, store: &'a PathStore) -> liveness::Liveness<'a> {
-        use liveness::Liveness;
-        if store.removals() != self.told_removals {
-            Liveness::Store(store)
-        } else if self.deferred.is_empty() {
-            Liveness::All
-        } else {
-            Liveness::AllBut(&self.deferred)
-        }
+    pub(crate) fn may_hold_stale_keys(&self, store: &PathStore) -> bool {
+        store.removals() != self.built_at_removals
     }
 
     /// The ray as an indexed segment.

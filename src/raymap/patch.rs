@@ -138,7 +138,7 @@ impl RemovedSet {
     }
 
     #[inline]
-    pub(crate) fn contains(&self, k: RayKey) -> bool {
+    fn contains(&self, k: RayKey) -> bool {
         let s = slot(k);
         self.bits
             .get(s / 64)
@@ -161,9 +161,8 @@ fn version(k: RayKey) -> u32 {
 }
 
 impl RayMap {
-    /// Removes every reference to the rays `removed` (rays the store removed, each told
-    /// once: keys with the values they had, as [`PathStore::truncate_path`] returns them),
-    /// then
+    /// Removes every reference to the rays `removed` (keys with the values they had, as
+    /// [`PathStore::truncate_path`] returns them; the store may have dropped them), then
     /// indexes the live rays `added` of `store` (keys not indexed yet) in their order.
     /// Large leaves may keep removed rays as stale references for a while (see the module
     /// docs); answers are as if they were gone.
@@ -190,8 +189,8 @@ impl RayMap {
         stats
     }
 
-    /// Removes every reference to the rays `rays` (rays the store removed, each told once:
-    /// keys with the values they had, e.g. from [`PathStore::truncate_path`]). Same answers
+    /// Removes every reference to the rays `rays` (keys with the values they had, e.g. from
+    /// [`PathStore::truncate_path`]; the store may already have dropped them). Same answers
     /// as calling [`RayMap::remove`] for each; large leaves may keep them as stale
     /// references for a while (see the module docs). Returns the number of references
     /// dropped now.
@@ -203,8 +202,6 @@ impl RayMap {
     /// `new_refs`.
     fn apply_patch(&mut self, removed: &[(RayKey, StoredRay)], new_refs: &[LeafRay]) -> PatchStats {
         let nodes = self.arena.nodes.len();
-        // Every key of `removed` names a ray the store removed (see `liveness.rs`).
-        self.told_removals += removed.len() as u64;
 
         // The leaves each new reference goes to; the removed keys' set is built meanwhile
         // (a pass over memory of its own).
@@ -588,13 +585,6 @@ mod tests {
                 map.reference_count()
             );
             most_stale = most_stale.max(stale);
-            // Told of every removal, the map checks keys against its deferred set only.
-            let told = match map.liveness(&store) {
-                crate::raymap::liveness::Liveness::All => stale == 0,
-                crate::raymap::liveness::Liveness::AllBut(_) => stale > 0,
-                crate::raymap::liveness::Liveness::Store(_) => false,
-            };
-            assert!(told, "round {round}: {stale} stale references");
             if round % 4 != 3 {
                 continue;
             }

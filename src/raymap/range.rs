@@ -206,12 +206,11 @@ pub(crate) fn range_search<A: Access>(
         };
         // Test the copies; report each live ray in the domain once.
         scratch.stats.rays_tested += refs.len() as u32;
-        let live = map.liveness(store);
         for r in refs {
             let Some(distance) = range_score_seg(&r.seg, q) else {
                 continue;
             };
-            if scratch.seen(r.key) || !live.is_live(r.key) {
+            if scratch.seen(r.key) || store.ray(r.key).is_none() {
                 continue;
             }
             scratch.mark(r.key);

@@ -40,13 +40,11 @@ impl RayMap {
         true
     }
 
-    /// Removes every reference to `key`, a ray the store removed (told once), whose value
-    /// was `ray` (pass the value the store returned when removing it, e.g. from
-    /// [`PathStore::truncate_path`]). Returns the number of references
+    /// Removes every reference to `key`, whose ray value was `ray` (pass the value the
+    /// store returned when removing it, e.g. from [`PathStore::truncate_path`], so this may
+    /// be called after the store dropped the ray). Returns the number of references
     /// removed. Direction bounds are left as they are (still conservative).
     pub fn remove(&mut self, ray: &StoredRay, key: RayKey) -> usize {
-        // The store removed the ray (see `liveness.rs`).
-        self.told_removals += 1;
         let Some(seg) = self.seg(ray) else {
             return 0;
         };
