@@ -469,4 +469,13 @@ fn gltf_animations_play_at_the_given_frame_rate() {
         files(dir.path()),
         ["l_00.exr", "l_01.exr", "l_02.exr", "lift.gltf"]
     );
+    // A rate is reported as given, not as the binary fraction it is stored as.
+    let mut args = vec![
+        "animate", scene, "-o", out, "--fps", "2.2", "--frames", "0..9",
+    ];
+    args.extend_from_slice(&SMALL);
+    let o = raymap(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("has 3 frames (0..3) at 2.2 fps"), "{err}");
 }

@@ -286,7 +286,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     let report = json!({
         "scene": a.scene_file,
         "animation": timeline.animation.name(),
-        "fps": timeline.fps,
+        "fps": timeline.fps_as_given(),
         "animation_frames": timeline.frame_count,
         "first_frame": timeline.frames.start,
         "end_frame": timeline.frames.end,

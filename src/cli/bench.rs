@@ -468,7 +468,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
         Ok(json!({
             "scene": a.scene_file,
             "animation": timeline.animation.name(),
-            "fps": timeline.fps,
+            "fps": timeline.fps_as_given(),
             "first_frame": first,
             "end_frame": timeline.frames.end,
             "photons": settings.photons.photons,

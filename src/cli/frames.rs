@@ -55,8 +55,10 @@ pub fn parse_frame_range(s: &str) -> Result<FrameRange, String> {
 pub struct Timeline {
     /// The validated animation.
     pub animation: Animation,
-    /// Frames per second.
+    /// Frames per second (the given `f32` rate, widened).
     pub fps: f64,
+    /// The rate as given, for reports (see [`Timeline::fps_as_given`]).
+    given_fps: f32,
     /// Frames of the whole animation at `fps` (both ends of its time range included).
     pub frame_count: u32,
     /// The frames to play, half-open.
@@ -92,13 +94,14 @@ impl Timeline {
         for w in animation.warnings() {
             eprintln!("warning: {w}");
         }
-        let fps = match (fps, animation.frame_rate()) {
-            (Some(f), _) | (None, Some(f)) => f64::from(f),
+        let given_fps = match (fps, animation.frame_rate()) {
+            (Some(f), _) | (None, Some(f)) => f,
             (None, None) => anyhow::bail!(
                 "glTF animation `{}` has no frame rate; give one with --fps F",
                 animation.name()
             ),
         };
+        let fps = f64::from(given_fps);
         let [t0, t1] = animation.time_range();
         // The same count as `Animation::frame_count`, at the chosen rate.
         let frame_count = ((f64::from(t1 - t0) * fps + 1e-6).floor() as u32).saturating_add(1);
@@ -109,7 +112,7 @@ impl Timeline {
         let end = range.end.unwrap_or(frame_count);
         if end > frame_count || range.start >= end {
             anyhow::bail!(
-                "frames {}..{end} are out of range: animation `{}` has {frame_count} frames (0..{frame_count}) at {fps} fps",
+                "frames {}..{end} are out of range: animation `{}` has {frame_count} frames (0..{frame_count}) at {given_fps} fps",
                 range.start,
                 animation.name()
             );
@@ -117,9 +120,17 @@ impl Timeline {
         Ok(Timeline {
             animation,
             fps,
+            given_fps,
             frame_count,
             frames: range.start..end,
         })
+    }
+
+    /// The frame rate as given (`29.97`, not the `29.969999313354492` its `f32` widens
+    /// to), for JSON reports: the shortest decimal that reads back as the same `f32`.
+    #[must_use]
+    pub fn fps_as_given(&self) -> f64 {
+        self.given_fps.to_string().parse().unwrap_or(self.fps)
     }
 
     /// Time of `frame`, seconds: start + frame / fps in double precision, as
