@@ -998,8 +998,8 @@ fn stale_keys_are_skipped() {
 
 #[test]
 fn rays_removed_without_telling_the_map_are_skipped_after_told_ones() {
-    // A map told of some removals (a patch) but not of later ones (the store only): it
-    // cannot vouch for its keys any more, and every query must skip the untold stale ones.
+    // A map told of some removals (a patch) but not of later ones (the store only): every
+    // query must skip the untold stale keys, whose slots new rays reuse.
     let mut store = random_store(21, 400);
     let mut map = RayMap::new(&store, bounds(), settings(0.0));
     let (mut st, mut sc, mut out, mut keys) =

@@ -4,10 +4,10 @@
 //! One ray at a time ([`RayMap::insert`], [`RayMap::remove`]) each walk writes to the
 //! nodes it passes and each removal scans the leaves it reaches. Here the added batch is
 //! walked read-only in parallel (see `walk.rs`), which yields the leaves it reaches, and so
-//! is the removed batch when that pays: removals that reach most leaves anyway (a reshot
-//! path's rays spread over the whole map) filter every leaf instead of walking. Then
-//! every such leaf is filtered once against the removed keys and extended with its new
-//! references, leaves in parallel; last, the direction bounds of the interior nodes are
+//! is the removed batch when that pays; in a map that does not defer (below), removals
+//! that reach most leaves anyway (a reshot path's rays spread over the whole map) filter
+//! every leaf instead of walking. Then every reached leaf (or every leaf) is filtered once
+//! against the removed keys and extended with its new references, leaves in parallel; last, the direction bounds of the interior nodes are
 //! grown bottom-up to hold their children's. Whatever the thread count, the references
 //! come out in the same order.
 //!
@@ -49,10 +49,14 @@ const WALK_CHUNK: usize = 4096;
 /// crossover.
 const WALK_COST_REFS: usize = 32;
 
-/// References one leaf reached by a removal walk costs as much as filtering, in a refined
-/// map (block slide render maps: walking 43,000 rays to 549,000 leaves took 23–30 ms on
-/// two threads, filtering 3.3 M references 18–40 ms).
+/// References one leaf visit of a removal walk costs as much as filtering, in a refined
+/// map (block slide render maps: walking 43,000 rays, 549,000 leaf visits, took 23–30 ms
+/// on two threads; filtering the 3.4 M references 18–40 ms).
 const WALK_COST_PER_LEAF: f64 = 8.0;
+
+/// Added rays needed to estimate the leaves a removed ray reaches (fewer: the per-ray
+/// rule of [`WALK_COST_REFS`]).
+const REACH_SAMPLE: usize = 256;
 
 /// Leaves holding at least this many references (4 × the default leaf size: leaves that
 /// a query reaching them would split) defer their filtering.
@@ -213,9 +217,11 @@ impl RayMap {
         // Removed references per leaf: found by walking the removed rays, or `u32::MAX`
         // ("filter, count unknown") for every leaf when walking would not pay (see
         // `walks_removals`). The segments are only needed for the walk.
-        let reached_per_ray = (!new_refs.is_empty())
+        let reached_per_ray = (new_refs.len() >= REACH_SAMPLE)
             .then(|| parts.iter().map(Vec::len).sum::<usize>() as f64 / new_refs.len() as f64);
         let walk = self.walks_removals(removed.len(), reached_per_ray);
+        // Not walking means filtering every leaf — unless no removed ray is indexed at all.
+        let filter_all = !walk && removed.iter().any(|(_, r)| self.seg(r).is_some());
         let old_segs: Vec<(RayKey, Seg)> = if walk {
             removed
                 .par_iter()
@@ -225,14 +231,7 @@ impl RayMap {
         } else {
             Vec::new()
         };
-        let mut removals: Vec<u32> = vec![
-            if walk || removed.is_empty() {
-                0
-            } else {
-                u32::MAX
-            };
-            nodes
-        ];
+        let mut removals: Vec<u32> = vec![if filter_all { u32::MAX } else { 0 }; nodes];
         let mut defer_keys = Vec::new();
         let mut refs_deferred = 0;
         if walk {
@@ -251,8 +250,10 @@ impl RayMap {
                 }
             }
         }
+        // Filtering every leaf drops the deferred references too: that is a flush.
         let flush = !self.deferred.is_empty()
-            && (self.deferred_refs + refs_deferred) * DEFERRED_FRACTION > self.ref_total;
+            && (filter_all
+                || (self.deferred_refs + refs_deferred) * DEFERRED_FRACTION > self.ref_total);
         if flush {
             // Everything removed goes now, with what waited.
             refs_deferred = 0;
@@ -350,16 +351,18 @@ impl RayMap {
 
     /// Whether a patch finds the leaves holding its `removed` rays by walking them (else it
     /// filters every leaf). `reached_per_ray` is the mean number of leaves a ray of the
-    /// batch reaches (the added rays', which replace the removed ones), when known.
+    /// batch reaches (the added rays', which replace the removed ones), when there are
+    /// enough of them to tell.
     ///
     /// Walking costs about [`WALK_COST_PER_LEAF`] filtered references per leaf reached.
     /// A map that defers large leaves' removals filters little after a walk, so the walk
     /// pays while it costs less than filtering everything; else every reached leaf is
     /// filtered whole, and the walk pays only for the references of the leaves it spares:
     /// about `e^(−reached / leaves)` of them when removals spread over the map, as a
-    /// reshot path's rays do. On the block slide's render maps (50,000 nodes, 3.4 M
-    /// references, 43,000 rays out reaching 549,000 leaves) the walk took 23–30 ms and
-    /// spared 4 % of the leaves.
+    /// reshot path's rays do (a clustered removal may be walked where filtering would have
+    /// been cheaper, or the reverse; either way the patch is the same). On the block
+    /// slide's render maps (50,000 nodes, 25,000 leaves, 3.4 M references, 43,000 rays out
+    /// with 549,000 leaf visits) the walk took 23–30 ms and spared 4 % of the leaves.
     fn walks_removals(&self, removed: usize, reached_per_ray: Option<f64>) -> bool {
         let (Some(per_ray), false) = (reached_per_ray, self.settings.defer_large_leaf_removals)
         else {
@@ -622,6 +625,27 @@ mod tests {
                 assert_eq!(d(&a), d(&f));
             }
         }
+        // A patch that filters every leaf drops the deferred references with the rest.
+        let gone = store.truncate_path(7, 15);
+        let added = store.append_rays(7, (90_000..90_005).map(ray));
+        map.patch(&store, &gone, &added);
+        exact.patch(&store, &gone, &added);
+        assert!(
+            !map.deferred.is_empty(),
+            "the test wants deferred references here"
+        );
+        let (mut gone, mut added) = (Vec::new(), Vec::new());
+        for p in 0..200 {
+            gone.extend(store.truncate_path(p, 1));
+            let first = 100_000 + p as usize * 30;
+            added.extend(store.append_rays(p, (first..first + 19).map(ray)));
+        }
+        let stats = map.patch(&store, &gone, &added);
+        exact.patch(&store, &gone, &added);
+        assert!(!stats.walked && stats.flushed, "{stats:?}");
+        assert!(map.deferred.is_empty() && map.deferred_refs == 0);
+        assert_eq!(map.reference_count(), exact.reference_count());
+        map.validate(&store).unwrap();
         assert!(deferred > 0, "no removal was deferred");
         assert!(
             flushed,
