@@ -962,18 +962,27 @@ fn insert_and_remove_match_brute_force_over_the_current_store() {
 
 #[test]
 fn stale_keys_are_skipped() {
+    // Removals the map is told of (a patch), then removals from the store only: every
+    // query must skip the untold stale keys, whose slots new rays reuse.
     let mut store = random_store(18, 400);
     let mut map = RayMap::new(&store, bounds(), settings(0.0));
-    let (mut st, mut out) = (KnnState::new(), Vec::new());
+    let (mut st, mut sc, mut out, mut keys) =
+        (KnnState::new(), QueryScratch::new(), Vec::new(), Vec::new());
     let mut r = rng(19);
-    // Warm the tree, then remove rays from the store only.
     for i in 0..20 {
         map.knn(&store, &random_knn_query(&mut r, i), &mut st, &mut out);
     }
-    for p in 0..200 {
+    let (mut gone, mut added) = (Vec::new(), Vec::new());
+    for p in 0..100 {
+        gone.extend(store.truncate_path(p, 1));
+        let fresh: Vec<StoredRay> = (0..3).map(|_| random_ray(&mut r)).collect();
+        added.extend(store.append_rays(p, fresh));
+    }
+    map.patch(&store, &gone, &added);
+    map.validate(&store).unwrap();
+    for p in 100..300 {
         store.truncate_path(p, 0);
     }
-    // New rays reuse the freed slots: their keys must not be confused with the stale ones.
     let fresh: Vec<StoredRay> = (0..150).map(|_| random_ray(&mut r)).collect();
     let p = store.push_path(0, fresh);
     for key in store.path(p).rays.clone() {
@@ -992,48 +1001,6 @@ fn stale_keys_are_skipped() {
         );
         map.knn_brute_force(&store, &q, &mut scan);
         assert_eq!(out, scan, "stale {i}: the scan of live rays");
-    }
-    map.validate(&store).unwrap();
-}
-
-#[test]
-fn rays_removed_without_telling_the_map_are_skipped_after_told_ones() {
-    // A map told of some removals (a patch) but not of later ones (the store only): every
-    // query must skip the untold stale keys, whose slots new rays reuse.
-    let mut store = random_store(21, 400);
-    let mut map = RayMap::new(&store, bounds(), settings(0.0));
-    let (mut st, mut sc, mut out, mut keys) =
-        (KnnState::new(), QueryScratch::new(), Vec::new(), Vec::new());
-    let mut r = rng(22);
-    for i in 0..20 {
-        map.knn(&store, &random_knn_query(&mut r, i), &mut st, &mut out);
-    }
-    let (mut gone, mut added) = (Vec::new(), Vec::new());
-    for p in 0..100 {
-        gone.extend(store.truncate_path(p, 1));
-        let fresh: Vec<StoredRay> = (0..3).map(|_| random_ray(&mut r)).collect();
-        added.extend(store.append_rays(p, fresh));
-    }
-    map.patch(&store, &gone, &added);
-    map.validate(&store).unwrap();
-    for p in 100..200 {
-        store.truncate_path(p, 0);
-    }
-    // New rays reuse the freed slots: their keys must not be confused with the stale ones.
-    let fresh: Vec<StoredRay> = (0..150).map(|_| random_ray(&mut r)).collect();
-    let p = store.push_path(0, fresh);
-    for key in store.path(p).rays.clone() {
-        map.insert(&store, key);
-    }
-    for i in 0..60 {
-        let q = random_knn_query(&mut r, i);
-        map.knn(&store, &q, &mut st, &mut out);
-        check_knn(
-            &out,
-            &knn_oracle(&map, &store, &q),
-            q.k,
-            &format!("knn {i}"),
-        );
         let rq = random_range_query(&mut r, i);
         map.range(&store, &rq, &mut sc, &mut out);
         check_range(
@@ -1044,11 +1011,11 @@ fn rays_removed_without_telling_the_map_are_skipped_after_told_ones() {
         let x = point_in(&mut r, &bounds());
         let aabb = Aabb::new(x - Vec3::splat(0.3), x + Vec3::splat(0.4));
         map.rays_in_box(&store, aabb, &mut sc, &mut keys);
-        let bq = RangeQuery::new(Domain::Box { aabb });
-        let oracle = range_oracle(&map, &store, &bq);
+        let oracle = range_oracle(&map, &store, &RangeQuery::new(Domain::Box { aabb }));
         assert_eq!(keys.len(), oracle.len(), "box {i}: each live ray once");
         assert!(keys.iter().all(|k| oracle.contains_key(k)), "box {i}");
     }
+    map.validate(&store).unwrap();
 }
 
 #[test]

@@ -55,10 +55,9 @@ pub fn parse_frame_range(s: &str) -> Result<FrameRange, String> {
 pub struct Timeline {
     /// The validated animation.
     pub animation: Animation,
-    /// Frames per second (the given `f32` rate, widened).
-    pub fps: f64,
-    /// The rate as given, for reports (see [`Timeline::fps_as_given`]).
-    given_fps: f32,
+    /// Frames per second, as given (reports: [`Timeline::fps_as_given`]; timing widens it
+    /// to `f64`).
+    fps: f32,
     /// Frames of the whole animation at `fps` (both ends of its time range included).
     pub frame_count: u32,
     /// The frames to play, half-open.
@@ -94,17 +93,17 @@ impl Timeline {
         for w in animation.warnings() {
             eprintln!("warning: {w}");
         }
-        let given_fps = match (fps, animation.frame_rate()) {
+        let fps = match (fps, animation.frame_rate()) {
             (Some(f), _) | (None, Some(f)) => f,
             (None, None) => anyhow::bail!(
                 "glTF animation `{}` has no frame rate; give one with --fps F",
                 animation.name()
             ),
         };
-        let fps = f64::from(given_fps);
         let [t0, t1] = animation.time_range();
         // The same count as `Animation::frame_count`, at the chosen rate.
-        let frame_count = ((f64::from(t1 - t0) * fps + 1e-6).floor() as u32).saturating_add(1);
+        let frame_count =
+            ((f64::from(t1 - t0) * f64::from(fps) + 1e-6).floor() as u32).saturating_add(1);
         let range = range.unwrap_or(FrameRange {
             start: 0,
             end: None,
@@ -112,7 +111,7 @@ impl Timeline {
         let end = range.end.unwrap_or(frame_count);
         if end > frame_count || range.start >= end {
             anyhow::bail!(
-                "frames {}..{end} are out of range: animation `{}` has {frame_count} frames (0..{frame_count}) at {given_fps} fps",
+                "frames {}..{end} are out of range: animation `{}` has {frame_count} frames (0..{frame_count}) at {fps} fps",
                 range.start,
                 animation.name()
             );
@@ -120,7 +119,6 @@ impl Timeline {
         Ok(Timeline {
             animation,
             fps,
-            given_fps,
             frame_count,
             frames: range.start..end,
         })
@@ -130,14 +128,14 @@ impl Timeline {
     /// to), for JSON reports: the shortest decimal that reads back as the same `f32`.
     #[must_use]
     pub fn fps_as_given(&self) -> f64 {
-        self.given_fps.to_string().parse().unwrap_or(self.fps)
+        self.fps.to_string().parse().unwrap_or(f64::from(self.fps))
     }
 
     /// Time of `frame`, seconds: start + frame / fps in double precision, as
     /// `Animation::frame_time`, so a frame has the same time on every run and machine.
     #[must_use]
     pub fn time(&self, frame: u32) -> f32 {
-        (f64::from(self.animation.time_range()[0]) + f64::from(frame) / self.fps) as f32
+        (f64::from(self.animation.time_range()[0]) + f64::from(frame) / f64::from(self.fps)) as f32
     }
 
     /// Poses the rest scene at every frame of `frames` and fails, naming the frame, the

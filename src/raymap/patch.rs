@@ -466,22 +466,28 @@ mod tests {
             .collect()
     }
 
+    /// `paths` paths of 30 rays `ray(i)` in the unit box, and an eagerly built map over
+    /// them with 4-ray leaves.
+    fn fine_map(paths: usize, ray: impl Fn(usize) -> StoredRay) -> (PathStore, RayMap) {
+        let mut store = PathStore::default();
+        for p in 0..paths {
+            store.push_path(0, (p * 30..p * 30 + 30).map(&ray).collect::<Vec<_>>());
+        }
+        let settings = RayMapSettings {
+            max_leaf_rays: 4,
+            ..RayMapSettings::default()
+        };
+        let map = RayMap::build_eager(&store, Aabb::new(Vec3::ZERO, Vec3::ONE), settings);
+        (store, map)
+    }
+
     #[test]
     fn a_patch_equals_removing_and_inserting_one_by_one() {
         // Many paths cut (removals reach most leaves: every leaf is filtered), or one (its
         // rays are walked to their leaves).
         let mut walked = Vec::new();
         for (step, keep) in [(3, 7), (40, 28)] {
-            let mut store = PathStore::default();
-            for p in 0..40 {
-                store.push_path(0, (p * 30..p * 30 + 30).map(ray).collect::<Vec<_>>());
-            }
-            let settings = RayMapSettings {
-                max_leaf_rays: 4,
-                ..RayMapSettings::default()
-            };
-            let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
-            let mut batch = RayMap::build_eager(&store, b, settings);
+            let (mut store, mut batch) = fine_map(40, ray);
             let mut single = batch.clone();
             let mut gone = Vec::new();
             let mut added = Vec::new();
@@ -522,16 +528,7 @@ mod tests {
                 Rgb::WHITE,
             )
         };
-        let mut store = PathStore::default();
-        for p in 0..20 {
-            store.push_path(0, (p * 30..p * 30 + 30).map(ray).collect::<Vec<_>>());
-        }
-        let settings = RayMapSettings {
-            max_leaf_rays: 4,
-            ..RayMapSettings::default()
-        };
-        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
-        let mut batch = RayMap::build_eager(&store, b, settings);
+        let (mut store, mut batch) = fine_map(20, ray);
         let mut single = batch.clone();
         let mut gone = Vec::new();
         for p in (0..20).step_by(3) {
