@@ -7,6 +7,12 @@
 //!   `scene.accel.intersect` (the same ray distribution, so the ratio isolates the cost of
 //!   the walk: surface interaction, BSDF sampling, storing).
 //!
+//!
+//! `suffix_retrace` times what an incremental update does per reshot path: recovering the
+//! surface the kept ray ended on (through the whole scene, or through the instance the
+//! ray records — what [`retrace_from`] does) and the whole suffix retrace, for the first
+//! ray of every 7th path (one thread).
+//!
 //! `cargo bench --bench photon_trace -- --warm-up-time 1 --measurement-time 3`
 
 use std::hint::black_box;
@@ -19,7 +25,8 @@ use rayon::prelude::*;
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Ray, Vec3};
 use raymap::paths::PathStore;
-use raymap::photon::{PhotonSettings, trace_photons};
+use raymap::paths::StoredRay;
+use raymap::photon::{PhotonSettings, retrace_from, trace_photons};
 use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain, sample_uniform_sphere};
 
@@ -149,6 +156,54 @@ fn bench(c: &mut Criterion) {
         });
     }
     rays.finish();
+
+    // Kept first rays of every 7th path that scatters at least once.
+    let kept: Vec<(u32, StoredRay)> = (0..PATHS)
+        .step_by(7)
+        .filter_map(|i| {
+            let keys = &store.path(i).rays;
+            let first = *store.ray(*keys.first()?)?;
+            (keys.len() >= 2 && first.length.is_finite()).then_some((i, first))
+        })
+        .collect();
+    eprintln!("suffix_retrace: {} kept first rays", kept.len());
+    let mut suffix = c.benchmark_group("suffix_retrace");
+    suffix
+        .sample_size(20)
+        .throughput(Throughput::Elements(kept.len() as u64));
+    let one = pool(1);
+    suffix.bench_function("surface_through_scene", |b| {
+        b.iter(|| {
+            one.install(|| {
+                kept.iter()
+                    .filter(|(_, r)| scene.intersect(&Ray::new(r.origin, r.dir)).is_some())
+                    .count()
+            })
+        });
+    });
+    suffix.bench_function("surface_through_instance", |b| {
+        b.iter(|| {
+            one.install(|| {
+                kept.iter()
+                    .filter(|(_, r)| {
+                        scene
+                            .intersect_instance(r.end_instance, &Ray::new(r.origin, r.dir))
+                            .is_some()
+                    })
+                    .count()
+            })
+        });
+    });
+    suffix.bench_function("whole_suffix", |b| {
+        b.iter(|| {
+            one.install(|| {
+                kept.iter()
+                    .map(|(i, r)| retrace_from(&scene, &settings, *i, 1, r).len())
+                    .sum::<usize>()
+            })
+        });
+    });
+    suffix.finish();
 
     for (name, set) in [("raw_bvh_rays", &random), ("raw_bvh_photon_rays", &replay)] {
         let mut bvh = c.benchmark_group(name);

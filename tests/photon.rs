@@ -650,6 +650,50 @@ fn retraced_suffixes_are_bit_identical() {
     assert!(cuts > 1500);
 }
 
+#[test]
+fn the_hit_instance_alone_gives_the_scene_hit_bit_for_bit() {
+    // Suffix retracing recovers the surface a kept ray ended on from that instance alone.
+    let scene = load("large-room.glb");
+    let settings = PhotonSettings {
+        photons: 3000,
+        ..Default::default()
+    };
+    let store = trace_photons(&scene, &settings);
+    let mut hits = 0;
+    for (_, r) in store.rays().filter(|(_, r)| r.length.is_finite()) {
+        let ray = raymap::math::Ray::new(r.origin, r.dir);
+        let (h, si) = scene
+            .intersect(&ray)
+            .expect("a stored ray with a length hits");
+        assert_eq!(h.instance, r.end_instance);
+        let (hi, sii) = scene
+            .intersect_instance(r.end_instance, &ray)
+            .expect("its instance");
+        assert_eq!(
+            (h.t.to_bits(), h.triangle, h.b1.to_bits(), h.b2.to_bits()),
+            (
+                hi.t.to_bits(),
+                hi.triangle,
+                hi.b1.to_bits(),
+                hi.b2.to_bits()
+            )
+        );
+        assert_eq!(
+            (si.p, si.ng, si.ns, si.uv, si.material),
+            (sii.p, sii.ng, sii.ns, sii.uv, sii.material)
+        );
+        hits += 1;
+    }
+    assert!(hits > 8000, "{hits} rays checked");
+    let outside = scene.scene.instances.len() as u32;
+    let r = store.rays().next().expect("rays").1;
+    assert!(
+        scene
+            .intersect_instance(outside, &raymap::math::Ray::new(r.origin, r.dir))
+            .is_none()
+    );
+}
+
 fn store_bits(store: &PathStore) -> Vec<(u32, Vec<[u32; 14]>)> {
     (0..store.path_count() as u32)
         .map(|i| {

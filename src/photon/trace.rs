@@ -94,8 +94,9 @@ pub fn trace_path_into(
 /// `from_bounce − 1` (unchanged), whose end point is where the path scatters next. The
 /// result equals `trace_path(..).1[from_bounce..]` bit for bit in the same scene.
 ///
-/// The prefix ray is intersected again to recover the surface it ended on, so it must not
-/// be affected by whatever changed in the scene. Returns no rays when the prefix ray
+/// The prefix ray is intersected again with the instance it ended on
+/// (`prefix_last_ray.end_instance`, an index into `scene`'s instances) to recover the
+/// surface there, so it must not be affected by whatever changed in the scene. Returns no rays when the prefix ray
 /// escaped (or no longer hits anything), when `from_bounce` is 0 (use [`trace_path`]) or
 /// when the path already has `max_depth` rays.
 #[must_use]
@@ -138,8 +139,10 @@ pub fn retrace_from_into(
     {
         return;
     }
+    // The prefix ray still ends where it ended, on instance `end_instance`: that instance
+    // alone gives the same hit as the whole scene, for a fraction of the traversal.
     let ray = Ray::new(prefix_last_ray.origin, prefix_last_ray.dir);
-    let Some((_, si)) = scene.intersect(&ray) else {
+    let Some((_, si)) = scene.intersect_instance(prefix_last_ray.end_instance, &ray) else {
         return;
     };
     if let Some(next) = scatter(scene, settings, index, from_bounce, prefix_last_ray, &si) {

@@ -53,6 +53,25 @@ impl PreparedScene {
         Some((hit, si))
     }
 
+    /// The closest hit of `ray` with instance `instance` alone and its surface
+    /// interaction: bit for bit what [`PreparedScene::intersect`] returns when that
+    /// instance holds the closest hit. `None` for an instance index out of range.
+    #[must_use]
+    pub fn intersect_instance(
+        &self,
+        instance: u32,
+        ray: &Ray,
+    ) -> Option<(Hit, SurfaceInteraction)> {
+        if instance as usize >= self.scene.instances.len() {
+            return None;
+        }
+        let hit = self.accel.intersect_instance(instance as usize, ray)?;
+        let si = self
+            .scene
+            .interaction(hit.instance, hit.triangle, hit.b1, hit.b2);
+        Some((hit, si))
+    }
+
     /// Radiance emitted by the surface at `si` towards direction `wo` (unit, pointing away
     /// from the surface), W·sr⁻¹·m⁻².
     #[must_use]
