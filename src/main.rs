@@ -1,8 +1,10 @@
 //! The `raymap` command-line tool: inspect, render and compare scenes.
 //!
 //! Machine-readable output (`--json`) goes to stdout; progress and logs go to stderr.
-//! Exit status: 0 on success, 1 for a user error (bad file, bad value), 2 for a usage
-//! error (unknown flag, missing argument).
+//! Exit status: 0 on success, 1 when a file or path is the problem (an input missing or
+//! malformed, an output that cannot be written as named), 2 when the flags are (an
+//! unknown flag, a missing argument, a value out of range, flags that contradict each
+//! other or the scene).
 
 mod cli;
 
@@ -24,7 +26,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("raymap: error: {}", one_line(&e));
-            ExitCode::from(1)
+            ExitCode::from(if cli::is_usage_error(&e) { 2 } else { 1 })
         }
     }
 }

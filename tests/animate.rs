@@ -176,9 +176,10 @@ fn existing_frames_are_skipped_unless_forced() {
     let original: Vec<Vec<u8>> = (0..3)
         .map(|n| std::fs::read(frame(dir.path(), n)).unwrap())
         .collect();
-    // Frame 1 replaced by a marker, frame 2 missing: only frame 2 is rendered again, and
-    // it is the same as before although frames 0 and 1 were not.
-    std::fs::write(frame(dir.path(), 1), b"marker").unwrap();
+    // Frame 1 replaced by a copy of frame 0 (an image of the right size, so it stands for
+    // the frame), frame 2 missing: only frame 2 is rendered again, and it is the same as
+    // before although frames 0 and 1 were not.
+    std::fs::write(frame(dir.path(), 1), &original[0]).unwrap();
     std::fs::remove_file(frame(dir.path(), 2)).unwrap();
     let o = animate(&pattern, &args);
     ok(&o);
@@ -190,7 +191,7 @@ fn existing_frames_are_skipped_unless_forced() {
         .map(|f| f["skipped"].as_bool().unwrap())
         .collect();
     assert_eq!(skipped, [true, true, false]);
-    assert_eq!(std::fs::read(frame(dir.path(), 1)).unwrap(), b"marker");
+    assert_eq!(std::fs::read(frame(dir.path(), 1)).unwrap(), original[0]);
     assert_eq!(std::fs::read(frame(dir.path(), 2)).unwrap(), original[2]);
     let o = animate(&pattern, &["--frames", "0..3", "--json", "--force"]);
     ok(&o);
@@ -208,7 +209,55 @@ fn existing_frames_are_skipped_unless_forced() {
 }
 
 #[test]
-fn bad_input_is_one_line_exit_1_and_writes_nothing() {
+fn an_existing_frame_is_skipped_only_if_this_run_could_have_written_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let pattern = dir.path().join("f_####.png");
+    ok(&animate(&pattern, &["--frames", "0..1"]));
+    let written = dir.path().join("f_0000.png");
+    let good = std::fs::read(&written).unwrap();
+    // The same run skips it; a run of another size, or over a file that is no image, stops
+    // before rendering anything and leaves the file as it was.
+    let o = animate(&pattern, &["--frames", "0..2"]);
+    ok(&o);
+    assert_eq!(std::fs::read(&written).unwrap(), good);
+    std::fs::remove_file(dir.path().join("f_0001.png")).unwrap();
+    let other = dir.path().join("other.png");
+    ok(&raymap(&[
+        "render",
+        &root("scenes/cornell-box.gltf"),
+        "-o",
+        other.to_str().unwrap(),
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "--spp",
+        "1",
+        "--photons",
+        "1000",
+        "--quiet",
+    ]));
+    std::fs::rename(&other, &written).unwrap();
+    let o = animate(&pattern, &["--frames", "0..2"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("8x8 pixels, not 16x12"), "{err}");
+    std::fs::write(&written, b"not an image").unwrap();
+    let o = animate(&pattern, &["--frames", "0..2"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("frame 0 exists but is not a readable image"),
+        "{err}"
+    );
+    assert_eq!(files(dir.path()), ["f_0000.png"]);
+    // --force renders it again.
+    ok(&animate(&pattern, &["--frames", "0..1", "--force"]));
+    assert_eq!(std::fs::read(&written).unwrap(), good);
+}
+
+#[test]
+fn bad_input_is_one_line_with_its_exit_status_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let pattern = dir.path().join("f_####.png");
     let bad_anim = dir.path().join("bad.json");
@@ -224,29 +273,40 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
     let in_dir = dir.path().join("d_##").join("x.png");
     let stats_on_frame = dir.path().join("f_0001.png");
     let stats_on_frame = stats_on_frame.to_string_lossy().into_owned();
-    let cases: Vec<(&Path, Vec<&str>, &str)> = vec![
-        (&pattern, vec!["--frames", "5..2"], "5..2"),
-        (&pattern, vec!["--frames", "0..500"], "97 frames"),
-        (&pattern, vec!["--frames", "x..3"], "frame number"),
-        (&pattern, vec!["--fps", "0"], "--fps"),
+    // (output, flags, expected text, exit status): 1 when a file or output path is the
+    // problem, 2 when the flags are.
+    let cases: Vec<(&Path, Vec<&str>, &str, i32)> = vec![
+        (&pattern, vec!["--frames", "5..2"], "5..2", 2),
+        (&pattern, vec!["--frames", "0..500"], "97 frames", 2),
+        (&pattern, vec!["--frames", "x..3"], "frame number", 2),
+        (&pattern, vec!["--fps", "0"], "--fps", 2),
+        (&pattern, vec!["--fps", "1e30"], "lower --fps", 2),
+        (&pattern, vec!["--fps", "1e7"], "more than one run plays", 2),
         (
             &pattern,
             vec!["--integrator", "path"],
             "--integrator raymap",
+            2,
         ),
-        (&file_as_dir, vec!["--frames", "0..2"], "is not a directory"),
-        (&single, vec!["--frames", "0..2"], "`#`"),
-        (&in_dir, vec!["--frames", "0..2"], "not in a directory"),
+        (
+            &file_as_dir,
+            vec!["--frames", "0..2"],
+            "is not a directory",
+            1,
+        ),
+        (&single, vec!["--frames", "0..2"], "`#`", 1),
+        (&in_dir, vec!["--frames", "0..2"], "not in a directory", 1),
         (
             &pattern,
             vec!["--frames", "0..2", "--stats", &stats_on_frame],
             "also the output of frame 1",
+            1,
         ),
     ];
-    for (out, extra, needle) in cases {
+    for (out, extra, needle, code) in cases {
         let o = animate(out, &extra);
         let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert_eq!(o.status.code(), Some(code), "{extra:?}: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{extra:?}: {err}");
         assert!(err.contains(needle), "{extra:?}: {err}");
         assert_eq!(files(dir.path()), ["bad.json"], "{extra:?} wrote files");
@@ -291,7 +351,7 @@ fn bad_input_is_one_line_exit_1_and_writes_nothing() {
     args.extend_from_slice(&SMALL);
     let o = raymap(&args);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("no glTF animation"), "{err}");
 }
 
@@ -360,7 +420,7 @@ fn bench_update_json_has_per_frame_timings_and_medians() {
         "3..4",
         "--quiet",
     ]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("at least two frames"));
 }
 
@@ -445,7 +505,7 @@ fn gltf_animations_play_at_the_given_frame_rate() {
     // glTF animations carry no frame rate.
     let o = raymap(&args);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--fps") && err.contains("lift"), "{err}");
     assert_eq!(files(dir.path()), ["lift.gltf"]);
     // At 2 fps the one-second animation has frames 0, 1 and 2.
@@ -476,6 +536,6 @@ fn gltf_animations_play_at_the_given_frame_rate() {
     args.extend_from_slice(&SMALL);
     let o = raymap(&args);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("has 3 frames (0..3) at 2.2 fps"), "{err}");
 }

@@ -538,6 +538,14 @@ fn file_errors_name_the_problem_and_the_file() {
             &["tangents are only used"],
         ),
         (
+            translation_track(r#"{"time": 0, "value": "abc"}"#),
+            &["expected a key value: a number or a list of numbers"],
+        ),
+        (
+            translation_track(r#"{"time": 0, "value": [0, null, 0]}"#),
+            &["expected a key value: a number or a list of numbers"],
+        ),
+        (
             r#"{"fps": 0, "nodes": {}}"#.into(),
             &["fps must be a positive number, got 0"],
         ),

@@ -91,6 +91,18 @@ fn assert_user_error(o: &Output, needle: &str) {
     assert!(!e.contains("panicked"), "stderr: {e}");
 }
 
+/// Asserts a usage error: exit 2, one "raymap: error:" line naming `needle`, no panic.
+fn assert_usage_error(o: &Output, needle: &str) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "stderr: {e}");
+    assert!(e.contains("raymap: error:"), "stderr: {e}");
+    assert!(
+        e.to_lowercase().contains(&needle.to_lowercase()),
+        "expected {needle:?} in: {e}"
+    );
+}
+
 fn no_files_but(dir: &Path, allowed: &[&str]) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
@@ -262,12 +274,131 @@ fn unknown_flags_and_bad_values_are_usage_errors() {
         vec!["render", "x.gltf", "--spp", "0"],
         vec!["render", "x.gltf", "--width", "-3"],
         vec!["render", "x.gltf", "--integrator", "magic"],
+        vec!["render", "x.gltf", "--photons", "4294967295"],
         vec!["frobnicate"],
     ] {
         let o = raymap(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(!stderr(&o).contains("panicked"));
     }
+}
+
+#[test]
+fn flag_values_only_the_command_can_check_are_usage_errors_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = bundled("cornell-box.gltf");
+    let anim = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("animations/cornell-block-slide.json")
+        .to_string_lossy()
+        .into_owned();
+    let out = dir.path().join("x.png").to_string_lossy().into_owned();
+    let frames = dir.path().join("f_####.png").to_string_lossy().into_owned();
+    let small = [
+        "--width",
+        "16",
+        "--spp",
+        "1",
+        "--photons",
+        "2000",
+        "--quiet",
+    ];
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["render", &scene, "-o", &out, "--radius", "0"],
+            "--radius",
+        ),
+        (
+            vec!["render", &scene, "-o", &out, "--radius", "nan"],
+            "--radius",
+        ),
+        (
+            vec!["render", &scene, "-o", &out, "--exposure", "nan"],
+            "--exposure",
+        ),
+        (
+            vec!["render", &scene, "-o", &out, "--extension=-1"],
+            "--extension",
+        ),
+        (
+            vec![
+                "render", &scene, "-o", &out, "--metric", "line", "--domain", "disc",
+            ],
+            "--domain disc",
+        ),
+        (
+            vec![
+                "render",
+                &scene,
+                "-o",
+                &out,
+                "--integrator",
+                "path",
+                "--radius",
+                "0.1",
+            ],
+            "--final-gather and --radius",
+        ),
+        (
+            vec![
+                "animate",
+                &scene,
+                "--animation",
+                &anim,
+                "-o",
+                &frames,
+                "--frames",
+                "5..2",
+            ],
+            "5..2",
+        ),
+        (
+            vec![
+                "bench",
+                "update",
+                &scene,
+                "--animation",
+                &anim,
+                "--radius",
+                "0.1",
+            ],
+            "do not apply",
+        ),
+        (
+            vec![
+                "bench",
+                "update",
+                &scene,
+                "--animation",
+                &anim,
+                "--fps",
+                "1e9",
+            ],
+            "more than one run plays",
+        ),
+        (
+            vec!["bench", "queries", &scene, "--integrator", "path"],
+            "do not apply",
+        ),
+        (vec!["compare", &out, &out, "--eps", "inf"], "--eps"),
+        (
+            vec!["compare", &out, &out, "--error-scale", "0"],
+            "--error-scale",
+        ),
+    ];
+    for (mut args, needle) in cases {
+        if args[0] != "compare" {
+            args.extend_from_slice(&small);
+        }
+        let o = raymap(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{args:?}: {e}");
+        assert!(
+            e.contains("raymap: error:") && e.contains(needle),
+            "{args:?}: {e}"
+        );
+    }
+    no_files_but(dir.path(), &[]);
 }
 
 #[test]
@@ -301,7 +432,13 @@ fn camera_index_out_of_range() {
         "-o",
         dir.path().join("x.png").to_str().unwrap(),
     ]);
-    assert_user_error(&o, "camera 5");
+    // A flag value the scene cannot honour is a usage error.
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
+    assert!(
+        e.contains("camera 5") && e.trim_end().lines().count() == 1,
+        "{e}"
+    );
     no_files_but(dir.path(), &[]);
 }
 
@@ -356,6 +493,51 @@ fn compare_reports_metrics_and_rejects_size_mismatch() {
         "100000",
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // An AOV beside the reference is used when it fits the images, else skipped with a
+    // warning; one given with --aov must fit.
+    let aov = dir.path().join("aov.exr");
+    let o = raymap(&[
+        "render",
+        &bundled("cornell-box.gltf"),
+        "-o",
+        aov.to_str().unwrap(),
+        "--aov",
+        "geometry",
+        "--width",
+        "16",
+        "--height",
+        "8",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json = |args: &[&str]| -> serde_json::Value {
+        let o = raymap(args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let v = json(&[
+        "compare",
+        a.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        v["aov"].as_str().is_some_and(|p| p.ends_with("aov.exr")),
+        "{v}"
+    );
+    assert!(v["regions"]["edge"].is_object(), "{v}");
+    let (b_str, aov_str) = (b.to_str().unwrap(), aov.to_str().unwrap());
+    let o = raymap(&["compare", b_str, b_str, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("found beside the reference"),
+        "{}",
+        stderr(&o)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["aov"].is_null() && v["regions"]["edge"].is_null(), "{v}");
+    let o = raymap(&["compare", b_str, b_str, "--aov", aov_str]);
+    assert_user_error(&o, "aov.exr is 16x8");
 }
 
 #[test]
@@ -376,7 +558,7 @@ fn an_image_height_from_the_camera_keeps_the_height_limit() {
         "100",
         "--quiet",
     ]);
-    assert_user_error(&o, "aspect ratio");
+    assert_usage_error(&o, "aspect ratio");
     no_files_but(dir.path(), &["thin.gltf"]);
 }
 
@@ -421,7 +603,7 @@ fn bench_queries_prints_every_structure_and_verifies() {
         "--radius",
         "0.1",
     ]);
-    assert_user_error(&o, "--radius");
+    assert_usage_error(&o, "--radius");
 }
 
 #[test]
@@ -444,7 +626,7 @@ fn inconsistent_density_options_are_refused() {
         let mut all = vec!["render", &scene, "-o", out.to_str().unwrap(), "--quiet"];
         all.extend(args.iter().copied());
         let o = raymap(&all);
-        assert_user_error(&o, named);
+        assert_usage_error(&o, named);
     }
     // Both a neighbour count and a radius, or an extension that is neither metres nor
     // `radius`: usage errors.
@@ -502,7 +684,7 @@ fn negative_extension_is_rejected() {
         "-o",
         dir.path().join("x.png").to_str().unwrap(),
     ]);
-    assert_user_error(&o, "--extension");
+    assert_usage_error(&o, "--extension");
     no_files_but(dir.path(), &[]);
 }
 
@@ -522,7 +704,7 @@ fn radius_extension_is_checked() {
         "-o",
         out.to_str().unwrap(),
     ]);
-    assert_user_error(&o, "--radius");
+    assert_usage_error(&o, "--radius");
     let o = raymap(&[
         "bench",
         "update",
@@ -535,6 +717,6 @@ fn radius_extension_is_checked() {
         "radius",
         "--json",
     ]);
-    assert_user_error(&o, "--extension radius");
+    assert_usage_error(&o, "--extension radius");
     no_files_but(dir.path(), &[]);
 }

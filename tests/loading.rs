@@ -961,6 +961,24 @@ fn punctual_lights_in_world_space() {
 }
 
 #[test]
+fn a_light_whose_colour_times_intensity_overflows_is_refused() {
+    let mut b = Builder::default();
+    let mut doc = triangle_doc(&mut b);
+    doc["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+    doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [
+        {"name": "lamp", "type": "point", "color": [1e38, 1e38, 1e38], "intensity": 1e38},
+    ]}});
+    doc["scenes"][0]["nodes"] = json!([0, 1]);
+    doc["nodes"] = json!([
+        {"mesh": 0},
+        {"extensions": {"KHR_lights_punctual": {"light": 0}}},
+    ]);
+    let (e, m) = message(load_doc(&b.gltf(doc)));
+    assert!(matches!(e, Error::InvalidScene { .. }), "{m}");
+    assert!(m.contains("lamp") && m.contains("overflows"), "{m}");
+}
+
+#[test]
 fn cameras_drop_scale_and_keep_order() {
     let mut b = Builder::default();
     let mut doc = triangle_doc(&mut b);
@@ -1277,8 +1295,32 @@ fn invalid_indices_in_json_are_parse_errors() {
 fn node_cycles_are_rejected() {
     let (_, mut doc) = triangle_gltf();
     doc["nodes"] = json!([{"mesh": 0, "children": [1]}, {"children": [0]}]);
-    let r = load_doc(&doc);
-    assert!(r.is_err(), "a cycle must not load");
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("its own ancestor") && m.contains("cycle"), "{m}");
+    // A cycle among nodes below the roots, too.
+    doc["nodes"] = json!([{"mesh": 0, "children": [1]}, {"children": [2]}, {"children": [1]}]);
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("cycle"), "{m}");
+}
+
+#[test]
+fn nodes_placed_more_than_once_are_warned_about() {
+    let (_, mut doc) = triangle_gltf();
+    // Node 2 under both 0 and 1; node 0 also listed twice among the roots.
+    doc["nodes"] = json!([
+        {"children": [2]},
+        {"children": [2], "translation": [5, 0, 0]},
+        {"name": "shared", "mesh": 0},
+    ]);
+    doc["scenes"][0]["nodes"] = json!([0, 1, 0]);
+    let s = load_doc(&doc).unwrap();
+    assert_eq!(s.instances.len(), 3, "placed once per occurrence");
+    let w = s.info.warnings.join("\n");
+    assert!(
+        w.contains("node 2 (`shared`) is the child of 2 nodes"),
+        "{w}"
+    );
+    assert!(w.contains("node 0 is listed more than once"), "{w}");
 }
 
 #[test]

@@ -116,11 +116,50 @@ struct KeyDoc {
 }
 
 /// A number, or a list of numbers.
-#[derive(Deserialize)]
-#[serde(untagged)]
 enum ValueDoc {
     Number(f64),
     List(Vec<f64>),
+}
+
+/// By hand rather than `untagged`, whose error names the Rust type instead of saying what
+/// a value must be.
+impl<'de> Deserialize<'de> for ValueDoc {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = ValueDoc;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a key value: a number or a list of numbers")
+            }
+            fn visit_f64<E>(self, v: f64) -> std::result::Result<ValueDoc, E> {
+                Ok(ValueDoc::Number(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> std::result::Result<ValueDoc, E> {
+                Ok(ValueDoc::Number(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> std::result::Result<ValueDoc, E> {
+                Ok(ValueDoc::Number(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<ValueDoc, A::Error> {
+                let mut v = Vec::with_capacity(seq.size_hint().unwrap_or(4));
+                while let Some(x) = seq.next_element::<ValueDoc>()? {
+                    match x {
+                        ValueDoc::Number(x) => v.push(x),
+                        ValueDoc::List(_) => {
+                            return Err(serde::de::Error::custom(
+                                "a key value's list holds numbers, not lists",
+                            ));
+                        }
+                    }
+                }
+                Ok(ValueDoc::List(v))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
 
 impl ValueDoc {

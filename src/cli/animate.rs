@@ -20,6 +20,7 @@ use super::frames::{
 use super::options::{Integrator, SharedOptions};
 use super::progress;
 use super::render::{ToneMapArg, tone_options};
+use super::usage::usage_bail;
 
 /// Arguments of `raymap animate`.
 #[derive(Debug, Args)]
@@ -51,7 +52,8 @@ pub struct AnimateArgs {
     /// the engine's photon paths equal the retrace bit for bit.
     #[arg(long)]
     verify: bool,
-    /// Render frames whose output file exists (they are skipped otherwise).
+    /// Render frames whose output file exists (they are skipped otherwise, once checked to
+    /// be readable images of this run's size).
     #[arg(long)]
     force: bool,
     #[command(flatten)]
@@ -75,26 +77,28 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     let tone = tone_options(a.exposure, a.tonemap)?;
     let s = &a.shared;
     if s.integrator == Integrator::Path {
-        anyhow::bail!(
+        usage_bail!(
             "animate renders from the engine's photon paths: use --integrator raymap or photonmap (the path tracer has no photons to update)"
         );
     }
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
-    // A malformed range is bad input (exit status 1), so it is parsed here, not by clap.
+    // Parsed here rather than by clap, so that the message stays on one line.
     let range = a
         .frames
         .as_deref()
         .map(parse_frame_range)
         .transpose()
-        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+        .map_err(|e| anyhow::Error::new(super::usage::UsageError(format!("--frames: {e}"))))?;
 
     // Check every input and output before any tracing.
     let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    // The loader's warnings once the animation is known to play: a glTF animation it warned
+    // about is refused by the timeline in one line of its own.
+    let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
     for w in &rest.info.warnings {
         eprintln!("warning: {w}");
     }
-    let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
     let frames = timeline.frames.clone();
     if !has_frame_number(&a.output) && frames.len() > 1 {
         anyhow::bail!(
@@ -142,6 +146,24 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     };
     image.validate()?;
     rest.camera_or_default(s.camera, aspect)?;
+    // A frame file that exists is skipped, so it must be one this run could have written:
+    // a readable image of this size (anything else is not overwritten silently).
+    if !a.force {
+        for (frame, path) in outputs.iter().filter(|(_, p)| p.exists()) {
+            match raymap::image::image_size(path) {
+                Ok(size) if size == (image.width as usize, image.height as usize) => {}
+                Ok((w, h)) => anyhow::bail!(
+                    "{}: frame {frame} exists but is {w}x{h} pixels, not {}x{} (--force renders it again)",
+                    path.display(),
+                    image.width,
+                    image.height
+                ),
+                Err(e) => anyhow::bail!(
+                    "frame {frame} exists but is not a readable image ({e}); --force renders it again"
+                ),
+            }
+        }
+    }
     // A scene without a camera is framed once, at rest, so the view does not follow the
     // moving bounds.
     let fixed_camera = rest

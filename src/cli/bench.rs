@@ -17,8 +17,9 @@ use raymap::raymap::{KnnQuery, Neighbor, RayMap, RayMapSettings};
 use raymap::render::{PreparedScene, visible_points};
 
 use super::frames::{Timeline, parse_frame_range, pose_engine};
-use super::options::{ExtensionArg, SharedOptions};
+use super::options::{ExtensionArg, Integrator, SharedOptions};
 use super::progress;
+use super::usage::usage_bail;
 
 /// `raymap bench …`: measurements printed as JSON.
 #[derive(Debug, Subcommand)]
@@ -173,9 +174,9 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     let extension = s.extension(scene.bounds().diagonal())?;
     let k = s.k as usize;
     let metric = s.ray_metric()?;
-    if s.radius.is_some() || s.final_gather > 0 {
-        anyhow::bail!(
-            "bench queries times k-nearest queries at visible points: --radius and --final-gather do not apply"
+    if s.radius.is_some() || s.final_gather > 0 || s.integrator == Integrator::Path {
+        usage_bail!(
+            "bench queries times k-nearest queries at visible points: --radius, --final-gather and --integrator path do not apply"
         );
     }
     let verify = a.verify;
@@ -194,6 +195,12 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
             eprintln!(
                 "traced {} paths, {} rays in {:.0} ms",
                 pstats.paths, pstats.rays, pstats.trace_ms
+            );
+        }
+        if k as u64 > pstats.rays {
+            usage_bail!(
+                "--k {k} asks for more neighbours than the {} rays traced (raise --photons)",
+                pstats.rays
             );
         }
 
@@ -363,19 +370,24 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(parse_frame_range)
         .transpose()
-        .map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+        .map_err(|e| anyhow::Error::new(super::usage::UsageError(format!("--frames: {e}"))))?;
     let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
     let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
     timeline.check_poses(&rest, timeline.frames.clone())?;
     if timeline.frames.len() < 2 {
-        anyhow::bail!(
+        usage_bail!(
             "bench update needs at least two frames (the first initialises), got {}..{}",
             timeline.frames.start,
             timeline.frames.end
         );
     }
+    if s.radius.is_some() || s.final_gather > 0 || s.integrator == Integrator::Path {
+        usage_bail!(
+            "bench update times photon-path updates: --radius, --final-gather and --integrator path do not apply"
+        );
+    }
     if s.extension == Some(ExtensionArg::Radius) {
-        anyhow::bail!(
+        usage_bail!(
             "--extension radius follows density estimates, and bench update makes none: give the extension in metres"
         );
     }

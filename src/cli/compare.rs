@@ -3,6 +3,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
+use super::usage::usage_bail;
+
 /// Arguments of `raymap compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
@@ -41,11 +43,14 @@ fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
 }
 
 pub fn run(a: CompareArgs) -> anyhow::Result<()> {
-    if a.eps.is_nan() || a.eps <= 0.0 {
-        anyhow::bail!("--eps must be > 0");
+    if !(a.eps.is_finite() && a.eps > 0.0) {
+        usage_bail!("--eps must be a finite number > 0, got {}", a.eps);
     }
     if !(a.error_scale.is_finite() && a.error_scale > 0.0) {
-        anyhow::bail!("--error-scale must be a finite number > 0");
+        usage_bail!(
+            "--error-scale must be a finite number > 0, got {}",
+            a.error_scale
+        );
     }
     if let Some(p) = &a.error_map {
         raymap::image::check_output_path(p)?;
@@ -71,6 +76,9 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
         let map = raymap::image::error_map(&candidate, &reference, a.error_scale, a.eps);
         raymap::image::write_image(p, &map, &raymap::image::ToneMapOptions::default())
             .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(why) = &r.aov_skipped {
+        eprintln!("warning: {why}");
     }
     if a.json {
         println!(

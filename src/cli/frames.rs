@@ -10,6 +10,8 @@ use raymap::dynamic::changes::{same_light, same_material, same_transform};
 use raymap::engine::Engine;
 use raymap::scene::Scene;
 
+use super::usage::usage_bail;
+
 /// A half-open frame range `A..B` (`A..` runs to the animation's last frame).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FrameRange {
@@ -51,6 +53,10 @@ pub fn parse_frame_range(s: &str) -> Result<FrameRange, String> {
     Ok(FrameRange { start, end })
 }
 
+/// The most frames one `animate` or `bench update` run plays (over nine hours at 30 fps);
+/// longer animations are played in `--frames` ranges, which give the same frames.
+pub const MAX_FRAMES_PER_RUN: u32 = 1_000_000;
+
 /// The animation being played, with the frame rate and frames chosen.
 pub struct Timeline {
     /// The validated animation.
@@ -77,13 +83,13 @@ impl Timeline {
         if let Some(f) = fps
             && !(f.is_finite() && f > 0.0)
         {
-            anyhow::bail!("--fps must be a finite number of frames per second > 0, got {f}");
+            usage_bail!("--fps must be a finite number of frames per second > 0, got {f}");
         }
         let animation = match file {
             Some(path) => Animation::load_file(path, scene)?,
             None => {
                 if scene.animations.is_empty() {
-                    anyhow::bail!(
+                    usage_bail!(
                         "the scene has no glTF animation; give an animation file with --animation FILE"
                     );
                 }
@@ -95,24 +101,40 @@ impl Timeline {
         }
         let fps = match (fps, animation.frame_rate()) {
             (Some(f), _) | (None, Some(f)) => f,
-            (None, None) => anyhow::bail!(
+            (None, None) => usage_bail!(
                 "glTF animation `{}` has no frame rate; give one with --fps F",
                 animation.name()
             ),
         };
         let [t0, t1] = animation.time_range();
         // The same count as `Animation::frame_count`, at the chosen rate.
-        let frame_count =
-            ((f64::from(t1 - t0) * f64::from(fps) + 1e-6).floor() as u32).saturating_add(1);
+        let frames_f64 = (f64::from(t1 - t0) * f64::from(fps) + 1e-6).floor() + 1.0;
+        if frames_f64 > f64::from(u32::MAX) {
+            usage_bail!(
+                "animation `{}` lasts {} s: at {fps} fps that is {frames_f64:.3e} frames, more than frame numbers can count ({}); lower --fps",
+                animation.name(),
+                t1 - t0,
+                u32::MAX
+            );
+        }
+        let frame_count = frames_f64 as u32;
         let range = range.unwrap_or(FrameRange {
             start: 0,
             end: None,
         });
         let end = range.end.unwrap_or(frame_count);
         if end > frame_count || range.start >= end {
-            anyhow::bail!(
+            usage_bail!(
                 "frames {}..{end} are out of range: animation `{}` has {frame_count} frames (0..{frame_count}) at {fps} fps",
                 range.start,
+                animation.name()
+            );
+        }
+        if end - range.start > MAX_FRAMES_PER_RUN {
+            usage_bail!(
+                "frames {}..{end} are {} frames, more than one run plays (at most {MAX_FRAMES_PER_RUN}): animation `{}` has {frame_count} frames at {fps} fps; give a shorter --frames A..B or a lower --fps",
+                range.start,
+                end - range.start,
                 animation.name()
             );
         }

@@ -21,10 +21,14 @@ pub struct InfoArgs {
 pub fn run(a: InfoArgs) -> anyhow::Result<()> {
     let scene = load_scene(&a.scene_file, &LoadOptions { scene: a.scene })?;
     let info = &scene.info;
+    // What `--camera N` picks: the perspective cameras in the order the nodes place them.
+    let camera_names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
     if a.json {
+        let mut value = serde_json::to_value(info).context("serialising info")?;
+        value["camera_names"] = serde_json::json!(camera_names);
         println!(
             "{}",
-            serde_json::to_string_pretty(info).context("serialising info")?
+            serde_json::to_string_pretty(&value).context("serialising info")?
         );
         return Ok(());
     }
@@ -44,6 +48,14 @@ pub fn run(a: InfoArgs) -> anyhow::Result<()> {
         info.lights, info.emissive_triangles
     );
     println!("cameras         {}", info.cameras);
+    if !camera_names.is_empty() {
+        let listed: Vec<String> = camera_names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| format!("{i} `{n}`"))
+            .collect();
+        println!("--camera        {}", listed.join(", "));
+    }
     println!(
         "animations      {} ({} channels)",
         info.animations, info.channels

@@ -8,6 +8,9 @@ mod info;
 mod options;
 mod progress;
 mod render;
+mod usage;
+
+pub use usage::is_usage_error;
 
 use clap::{Parser, Subcommand};
 

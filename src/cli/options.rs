@@ -1,5 +1,7 @@
 use clap::{Args, ValueEnum};
 
+use super::usage::usage_bail;
+
 /// How the image is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Integrator {
@@ -74,7 +76,9 @@ pub struct SharedOptions {
     /// Worker threads [default: all cores]. Results do not depend on it.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
-    /// Camera index in the scene [default: the first camera, else a framing of the scene].
+    /// Camera index among the scene's perspective cameras, as `raymap info` lists them
+    /// (orthographic cameras are skipped) [default: the first, else a framing of the
+    /// scene].
     #[arg(long)]
     pub camera: Option<usize>,
     /// glTF scene index in the file [default: the file's default scene].
@@ -86,8 +90,9 @@ pub struct SharedOptions {
     /// Maximum path length in segments, camera ray included (12 matches the reference).
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub max_depth: u32,
-    /// Photon paths traced from the lights.
-    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Photon paths traced from the lights, at most 100 million (each path keeps about
+    /// 300 bytes of rays, so 100 million take some 30 GB before any ray map).
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..=100_000_000))]
     pub photons: u32,
     /// Neighbours per density estimate (caustic estimates use half as many).
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
@@ -166,7 +171,7 @@ impl SharedOptions {
         let aspect = aspect_hint.unwrap_or(1.0);
         let h = (f64::from(self.width) / f64::from(aspect)).round();
         if !(1.0..=65536.0).contains(&h) {
-            anyhow::bail!(
+            usage_bail!(
                 "the camera's aspect ratio {aspect} makes the image {} x {h} pixels; the \
                  height must lie in 1..=65536 (give --height)",
                 self.width
@@ -179,7 +184,7 @@ impl SharedOptions {
     /// given (each neighbourhood has one metric that ranks it).
     pub fn ray_metric(&self) -> anyhow::Result<raymap::raymap::Metric> {
         let m = match (self.metric, self.domain) {
-            (Some(m), Some(d)) if d.metric() != m => anyhow::bail!(
+            (Some(m), Some(d)) if d.metric() != m => usage_bail!(
                 "--domain {} is ranked by --metric {}, not {}",
                 d.to_possible_value()
                     .map_or_else(String::new, |v| v.get_name().to_string()),
@@ -201,7 +206,7 @@ impl SharedOptions {
         match self.radius {
             None => Ok(raymap::render::Neighbourhood::nearest(self.k as usize)),
             Some(r) if r.is_finite() && r > 0.0 => Ok(raymap::render::Neighbourhood::radius(r)),
-            Some(r) => anyhow::bail!("--radius must be a finite number of metres > 0, got {r}"),
+            Some(r) => usage_bail!("--radius must be a finite number of metres > 0, got {r}"),
         }
     }
 
@@ -213,7 +218,7 @@ impl SharedOptions {
             (None, _) => Ok(default_extension(diagonal)),
             (Some(ExtensionArg::Metres(e)), _) if e.is_finite() && e >= 0.0 => Ok(e),
             (Some(ExtensionArg::Metres(e)), _) => {
-                anyhow::bail!(
+                usage_bail!(
                     "--extension must be a finite number of metres ≥ 0 or `radius`, got {e}"
                 )
             }
@@ -221,7 +226,7 @@ impl SharedOptions {
             // of half the radius, by the same).
             (Some(ExtensionArg::Radius), Some(r)) if r.is_finite() && r > 0.0 => Ok(r),
             (Some(ExtensionArg::Radius), Some(r)) => {
-                anyhow::bail!("--radius must be a finite number of metres > 0, got {r}")
+                usage_bail!("--radius must be a finite number of metres > 0, got {r}")
             }
             (Some(ExtensionArg::Radius), None) => Ok(radius_extension_cap(diagonal)),
         }

@@ -13,6 +13,7 @@ use raymap::render::{
 
 use super::options::{Integrator, SharedOptions};
 use super::progress;
+use super::usage::usage_bail;
 
 /// Arguments of `raymap render`.
 #[derive(Debug, Args)]
@@ -62,7 +63,7 @@ pub(super) enum ToneMapArg {
 /// The PNG encoding asked for by `--exposure` (stops, finite) and `--tonemap`.
 pub(super) fn tone_options(exposure: f32, tonemap: ToneMapArg) -> anyhow::Result<ToneMapOptions> {
     if !exposure.is_finite() {
-        anyhow::bail!("--exposure must be a finite number of stops");
+        usage_bail!("--exposure must be a finite number of stops");
     }
     Ok(ToneMapOptions {
         exposure_ev: exposure,
@@ -111,7 +112,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
     if s.integrator == Integrator::Path && (s.final_gather > 0 || s.radius.is_some()) {
-        anyhow::bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
+        usage_bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
     }
 
     if matches!(a.aov, Some(AovArg::Geometry)) {

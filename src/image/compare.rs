@@ -138,6 +138,9 @@ pub struct FileComparison {
     /// The reference's estimated noise, from `meta.json` beside it, if present.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_noise: Option<NoiseEstimate>,
+    /// Why an AOV found beside the reference (not given) was not used, if it was not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aov_skipped: Option<String>,
 }
 
 /// Sums over one region, in `f64`.
@@ -284,13 +287,13 @@ fn reference_noise(reference: &Path) -> Option<NoiseEstimate> {
 }
 
 /// compare.py end to end: reads the candidate and reference EXRs (RGB, or Y as grey), the
-/// AOV — `aov` if given (it must then exist), else [`aov_beside`] the reference if that
-/// file exists — builds the edge band of radius `band_px` pixels, and compares with
+/// AOV — `aov` if given (it must then exist and fit), else [`aov_beside`] the reference if
+/// that file exists and fits (else [`FileComparison::aov_skipped`] says why not) — builds the edge band of radius `band_px` pixels, and compares with
 /// `eps` ((W·sr⁻¹·m⁻²)²). Also picks up the reference's noise estimate from `meta.json`
 /// beside it.
 ///
-/// Fails as [`read_exr`], [`Aov::read`] and [`compare()`] do; an AOV of another size than
-/// the images is [`ImageError::FileSizeMismatch`].
+/// Fails as [`read_exr`], [`Aov::read`] and [`compare()`] do; a given AOV of another size
+/// than the images is [`ImageError::FileSizeMismatch`].
 pub fn compare_files(
     candidate: &Path,
     reference: &Path,
@@ -314,11 +317,8 @@ pub fn compare_files(
             (r.width, r.height),
         ));
     }
-    let aov_path = match aov {
-        Some(p) => Some(p.to_path_buf()),
-        None => Some(aov_beside(reference)).filter(|p| p.is_file()),
-    };
-    let aov = match &aov_path {
+    let mut aov_skipped = None;
+    let (aov_path, aov) = match aov {
         Some(p) => {
             let a = Aov::read(p)?;
             if (a.width, a.height) != (r.width, r.height) {
@@ -329,9 +329,35 @@ pub fn compare_files(
                     (r.width, r.height),
                 ));
             }
-            Some(a)
+            (Some(p.to_path_buf()), Some(a))
         }
-        None => None,
+        // One found beside the reference may belong to another render: it is used only
+        // when it fits, and otherwise skipped with the reason.
+        None => {
+            let p = aov_beside(reference);
+            match p.is_file().then(|| Aov::read(&p)) {
+                None => (None, None),
+                Some(Ok(a)) if (a.width, a.height) == (r.width, r.height) => (Some(p), Some(a)),
+                Some(Ok(a)) => {
+                    aov_skipped = Some(format!(
+                        "{} (found beside the reference) is {}x{} pixels, the images {}x{}: edge-band metrics skipped (pass --aov)",
+                        p.display(),
+                        a.width,
+                        a.height,
+                        r.width,
+                        r.height
+                    ));
+                    (None, None)
+                }
+                Some(Err(e)) => {
+                    aov_skipped = Some(format!(
+                        "{} (found beside the reference) is not a usable AOV ({e}): edge-band metrics skipped (pass --aov)",
+                        p.display()
+                    ));
+                    (None, None)
+                }
+            }
+        }
     };
     // Dilation distributes over union: the two kinds' bands make the edge band.
     let kinds = aov.as_ref().map(|a| edge_kind_bands(a, band_px));
@@ -354,6 +380,7 @@ pub fn compare_files(
         band_px,
         comparison,
         reference_noise: reference_noise(reference),
+        aov_skipped,
     })
 }
 

@@ -21,7 +21,7 @@ pub use edge::{
 };
 pub use error::ImageError;
 pub use error_map::error_map;
-pub use read::{Channels, read_exr, read_exr_channels};
+pub use read::{Channels, image_size, read_exr, read_exr_channels};
 pub use tonemap::{ToneMap, ToneMapOptions};
 pub use write::{check_output_format, check_output_path, write_image};
 pub use write_channels::write_channels_exr;

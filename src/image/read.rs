@@ -31,6 +31,7 @@ pub fn read_exr_channels(path: &Path) -> Result<(usize, usize, Channels), ImageE
         path: path.to_path_buf(),
         source,
     })?;
+    check_exr_magic(path)?;
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -38,7 +39,7 @@ pub fn read_exr_channels(path: &Path) -> Result<(usize, usize, Channels), ImageE
         .first_valid_layer()
         .all_attributes()
         .from_buffered(std::io::BufReader::new(file))
-        .map_err(|e| exr_err(e.to_string()))?;
+        .map_err(|e| exr_err(describe_exr_error(&e)))?;
     let layer = image.layer_data;
     let (width, height) = (layer.size.x(), layer.size.y());
     let n = width * height;
@@ -129,6 +130,91 @@ pub(crate) fn rgb_from_channels(
     Image::from_pixels(width, height, pixels)
 }
 
+/// The first four bytes of every OpenEXR file.
+const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+
+/// The first eight bytes of every PNG file.
+const PNG_MAGIC: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+
+/// Fails with [`ImageError::Exr`] naming what the file is instead when it does not start
+/// like an OpenEXR file (the decoder would only say that its identifier is missing).
+fn check_exr_magic(path: &Path) -> Result<(), ImageError> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(8);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(8).read_to_end(&mut head))
+        .map_err(|source| ImageError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let what = if head.is_empty() {
+        "the file is empty"
+    } else if head.starts_with(&EXR_MAGIC) {
+        return Ok(());
+    } else if head.starts_with(&PNG_MAGIC) {
+        "this is a PNG file, not an OpenEXR one"
+    } else {
+        "not an OpenEXR file (it does not start with the EXR magic number)"
+    };
+    Err(ImageError::Exr {
+        path: path.to_path_buf(),
+        message: what.to_string(),
+    })
+}
+
+/// A decoder error in words: a file that ends early is called truncated.
+fn describe_exr_error(e: &exr::error::Error) -> String {
+    match e {
+        exr::error::Error::Invalid(m) if m.contains("missing bytes") => {
+            format!("truncated or corrupt OpenEXR file ({m})")
+        }
+        exr::error::Error::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            "truncated OpenEXR file (it ends early)".to_string()
+        }
+        other => other.to_string(),
+    }
+}
+
+/// The `(width, height)` in pixels of the `.exr` or `.png` image at `path`, read from its
+/// header only. Fails with [`ImageError::Io`] when the file cannot be opened,
+/// [`ImageError::Exr`] or [`ImageError::Png`] when it is not a readable image of that
+/// kind.
+pub fn image_size(path: &Path) -> Result<(usize, usize), ImageError> {
+    let is_png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if is_png {
+        let png_err = |message: String| ImageError::Png {
+            path: path.to_path_buf(),
+            message,
+        };
+        let reader = image::ImageReader::open(path).map_err(|source| ImageError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let reader = reader
+            .with_guessed_format()
+            .map_err(|e| png_err(e.to_string()))?;
+        if reader.format() != Some(image::ImageFormat::Png) {
+            return Err(png_err("not a PNG file".to_string()));
+        }
+        let (w, h) = reader
+            .into_dimensions()
+            .map_err(|e| png_err(e.to_string()))?;
+        return Ok((w as usize, h as usize));
+    }
+    check_exr_magic(path)?;
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
+        path: path.to_path_buf(),
+        message: describe_exr_error(&e),
+    })?;
+    let header = meta.headers.first().ok_or_else(|| ImageError::Exr {
+        path: path.to_path_buf(),
+        message: "no layer".to_string(),
+    })?;
+    Ok((header.layer_size.x(), header.layer_size.y()))
+}
+
 /// Reads the linear RGB radiance (W·sr⁻¹·m⁻² per channel) of the EXR file at `path`: the
 /// first layer's `R`, `G`, `B` channels (or names ending in `.R`, `.G`, `.B`, e.g.
 /// `beauty.R`), or a `Y` channel as grey when R, G, B are not all present — the same
@@ -159,6 +245,26 @@ mod tests {
             .write()
             .to_file(path)
             .unwrap();
+    }
+
+    #[test]
+    fn files_that_are_not_exr_say_what_they_are() {
+        let dir = tempfile::tempdir().unwrap();
+        let msg = |name: &str, bytes: &[u8]| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            read_exr(&p).unwrap_err().to_string()
+        };
+        assert!(msg("empty.exr", b"").contains("empty"));
+        assert!(msg("png.exr", &PNG_MAGIC).contains("PNG file"));
+        assert!(msg("text.exr", b"hello world").contains("not an OpenEXR file"));
+        // A real file cut short.
+        let p = dir.path().join("whole.exr");
+        write_any(&p, 4, 4, vec![("Y", FlatSamples::F32(vec![1.0; 16]))]);
+        assert_eq!(image_size(&p).unwrap(), (4, 4));
+        let bytes = std::fs::read(&p).unwrap();
+        let cut = msg("cut.exr", &bytes[..bytes.len() / 2]);
+        assert!(cut.contains("truncated"), "{cut}");
     }
 
     #[test]

@@ -126,6 +126,19 @@ fn split_glb<'b>(path: &Path, bytes: &'b [u8]) -> Result<(&'b [u8], Option<&'b [
 /// extensions give [`Error::UnsupportedExtension`], anything else malformed
 /// [`Error::GltfParse`].
 pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Document> {
+    if bytes.is_empty() {
+        return Err(parse_error(path, "the file is empty"));
+    }
+    // A .glb that is not one would otherwise be reported as malformed JSON.
+    let named_glb = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+    if named_glb && !bytes.starts_with(b"glTF") && !bytes.trim_ascii_start().starts_with(b"{") {
+        return Err(parse_error(
+            path,
+            "not a GLB file: it does not start with the GLB magic `glTF`",
+        ));
+    }
     // Separate the JSON from the binary chunk.
     let (json_bytes, blob) = if bytes.starts_with(b"glTF") {
         let (j, b) = split_glb(path, bytes)?;
@@ -296,6 +309,19 @@ mod tests {
         let e = parse(Path::new("t.gltf"), json.as_bytes()).err().unwrap();
         assert!(matches!(e, Error::GltfParse { .. }));
         assert!(e.to_string().contains("POSITION"), "{e}");
+    }
+
+    #[test]
+    fn empty_files_and_glbs_without_magic_say_so() {
+        let msg = |name: &str, bytes: &[u8]| match parse(Path::new(name), bytes) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("{name} parsed"),
+        };
+        assert!(msg("a.gltf", b"").contains("the file is empty"));
+        assert!(msg("a.glb", b"").contains("the file is empty"));
+        assert!(msg("a.glb", b"GLTF\x02\0\0\0").contains("GLB magic"));
+        // JSON in a file named .glb is still read as JSON.
+        assert!(!msg("a.glb", b"{\"asset\": 3}").contains("GLB magic"));
     }
 
     #[test]

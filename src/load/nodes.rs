@@ -17,7 +17,8 @@ use crate::scene::{
     rigid_part,
 };
 
-/// Deepest node nesting accepted (guards against cycles and stack exhaustion).
+/// Deepest node nesting accepted (guards the recursive walk's stack; cycles are found
+/// before it).
 pub(crate) const MAX_DEPTH: usize = 256;
 
 /// Most node visits accepted for one scene (a node may occur under several parents).
@@ -126,6 +127,7 @@ pub(crate) fn place_scene(
         .scenes
         .get(scene_index)
         .ok_or_else(|| ctx.invalid(format!("scene {scene_index} does not exist")))?;
+    check_hierarchy(ctx, &scene.nodes)?;
     let mut placed = Placed::default();
     let mut walk = Walk {
         placed: &mut placed,
@@ -137,6 +139,89 @@ pub(crate) fn place_scene(
         visit(ctx, &mut walk, n.value(), None, Mat4::IDENTITY, 0)?;
     }
     Ok(placed)
+}
+
+/// Checks the node hierarchy under the scene's `roots` before it is walked: a cycle is an
+/// error naming a node on it; a node under several parents, or a root listed twice or
+/// also someone's child, is placed once per occurrence, which glTF does not allow (its
+/// nodes form disjoint trees), so it is warned about.
+fn check_hierarchy(ctx: &mut Ctx<'_>, roots: &[json::Index<json::Node>]) -> Result<()> {
+    let nodes = &ctx.root.nodes;
+    let name = |i: usize| label("node", i, nodes.get(i).and_then(|n| n.name.as_deref()));
+    let mut parents = vec![0usize; nodes.len()];
+    for node in nodes {
+        for c in node.children.iter().flatten() {
+            if let Some(p) = parents.get_mut(c.value()) {
+                *p += 1;
+            }
+        }
+    }
+    for (i, &p) in parents.iter().enumerate().filter(|(_, p)| **p > 1) {
+        ctx.warnings.push(format!(
+            "{} is the child of {p} nodes (glTF nodes form trees); it is placed under each",
+            name(i)
+        ));
+    }
+    let mut listed = vec![0usize; nodes.len()];
+    for r in roots {
+        let i = r.value();
+        match listed.get_mut(i) {
+            Some(seen) => *seen += 1,
+            None => continue,
+        }
+        if listed[i] == 2 {
+            ctx.warnings.push(format!(
+                "{} is listed more than once among the scene's root nodes; it is placed each time",
+                name(i)
+            ));
+        }
+        if listed[i] == 1 && parents[i] > 0 {
+            ctx.warnings.push(format!(
+                "{} is a root node of the scene and also a child; it is placed as both",
+                name(i)
+            ));
+        }
+    }
+    // Depth-first colouring: meeting a node still on the path closes a cycle.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mark {
+        New,
+        OnPath,
+        Done,
+    }
+    let mut mark = vec![Mark::New; nodes.len()];
+    for start in 0..nodes.len() {
+        if mark[start] != Mark::New {
+            continue;
+        }
+        // (node, index of its next child to visit)
+        let mut stack = vec![(start, 0usize)];
+        mark[start] = Mark::OnPath;
+        while let Some(&mut (n, ref mut next)) = stack.last_mut() {
+            let children = nodes[n].children.as_deref().unwrap_or(&[]);
+            let Some(c) = children.get(*next).map(|c| c.value()) else {
+                mark[n] = Mark::Done;
+                stack.pop();
+                continue;
+            };
+            *next += 1;
+            match mark.get(c) {
+                Some(Mark::OnPath) => {
+                    return Err(ctx.invalid(format!(
+                        "{} is its own ancestor: the node hierarchy has a cycle",
+                        name(c)
+                    )));
+                }
+                Some(Mark::New) => {
+                    mark[c] = Mark::OnPath;
+                    stack.push((c, 0));
+                }
+                // Done, or out of range (reported when the node is visited).
+                _ => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Visits node `ni` under occurrence `parent_node` with world transform `parent` (world
@@ -156,10 +241,10 @@ fn visit(
         .ok_or_else(|| ctx.invalid(format!("node {ni} does not exist")))?;
     let name = label("node", ni, node.name.as_deref());
     check_local(node, &name).map_err(|m| ctx.invalid(m))?;
-    // Guard against cycles and exponential re-use.
+    // Guard the stack, and against exponential re-use of nodes under several parents.
     if depth >= MAX_DEPTH {
         return Err(ctx.invalid(format!(
-            "{name}: the node hierarchy is deeper than {MAX_DEPTH} levels (is there a cycle?)"
+            "{name}: the node hierarchy is deeper than {MAX_DEPTH} levels, the most raymap accepts"
         )));
     }
     walk.visits += 1;
@@ -338,7 +423,7 @@ fn place_camera(
         (Checked::Valid(CameraType::Orthographic), _) => {
             walk.placed.skipped_cameras += 1;
             ctx.warnings.push(format!(
-                "{what} is orthographic; only perspective cameras are supported, skipped"
+                "glTF {what} is orthographic; only perspective cameras are supported, skipped (--camera counts perspective cameras only)"
             ));
         }
         _ => return Err(ctx.invalid(format!("{what}: type and projection do not match"))),
@@ -377,6 +462,12 @@ fn place_light(
         intensity: k,
     };
     let emission = source.emission();
+    if !emission.is_finite() {
+        return Err(ctx.invalid(format!(
+            "{what}: colour × intensity {:?} overflows (must be finite)",
+            emission.0
+        )));
+    }
     // Position and emission axis (the node's −Z) in world space.
     let (position, direction) = light_pose(world);
     let Checked::Valid(kind) = light.type_ else {

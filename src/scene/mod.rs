@@ -83,13 +83,21 @@ impl Scene {
             .sum()
     }
 
-    /// The camera to render from: camera `index` if given, else the first camera, else a
-    /// default framing of the scene bounds for the image aspect `aspect` (width / height).
+    /// The camera to render from: camera `index` of [`Scene::cameras`] (the perspective
+    /// cameras) if given, else the first camera, else a default framing of the scene
+    /// bounds for the image aspect `aspect` (width / height).
     pub fn camera_or_default(&self, index: Option<usize>, aspect: f32) -> crate::Result<Camera> {
         match index {
             Some(i) => self.cameras.get(i).cloned().ok_or_else(|| {
+                let skipped = match self.info.skipped_cameras {
+                    0 => String::new(),
+                    n => format!(
+                        "; {n} orthographic one{} skipped",
+                        if n == 1 { "" } else { "s" }
+                    ),
+                };
                 crate::Error::InvalidSetting(format!(
-                    "camera {i} does not exist (the scene has {} camera{})",
+                    "camera {i} does not exist (the scene has {} perspective camera{}{skipped})",
                     self.cameras.len(),
                     if self.cameras.len() == 1 { "" } else { "s" }
                 ))
