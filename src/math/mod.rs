@@ -8,7 +8,7 @@ mod ray;
 
 pub use aabb::Aabb;
 pub use frame::Frame;
-pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec2, Vec3, Vec3A};
+pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec2, Vec3, Vec3A, Vec4};
 pub use ray::Ray;
 
 /// Offsets a surface point along its geometric normal `ng` so that a ray leaving it towards

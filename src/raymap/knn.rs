@@ -40,10 +40,11 @@ use slotmap::Key;
 use super::build::{Access, Frozen, Lazy};
 use super::geometry::{Seg, box_behind, box_distance, dot3, plane_meets_box};
 use super::key_set::KeySet;
+use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
 use super::scratch::{QueryScratch, QueryStats};
 use super::{Neighbor, RayMap};
-use crate::math::Vec3;
+use crate::math::{Vec3, Vec4};
 use crate::paths::{PathStore, RayKey, StoredRay};
 
 /// The distance a kNN query ranks rays by (metres).
@@ -549,28 +550,112 @@ struct LeafScan<'a, 's> {
 
 impl LeafScan<'_, '_> {
     /// Scores the leaf's copies under metric `M`; only a ray that beats the k-th is
-    /// checked for repeats.
+    /// checked for repeats. Surface queries of the disc and half-ball metrics first reject
+    /// four references at a time (see [`four_rejected`]).
     #[inline(always)]
-    fn run<const M: u8>(&mut self, refs: &[super::leaf_ray::LeafRay]) {
+    fn run<const M: u8>(&mut self, refs: &[LeafRay]) {
         let mut bound = self.best.bound();
         let mut reject = reject_above(bound);
-        for r in refs {
-            let Some(d) = knn_score_as::<M>(&r.seg, self.q, self.extension, reject) else {
-                continue;
-            };
-            if d > bound
-                || (self.check_store && self.store.ray(r.key).is_none())
-                || !self.offered.insert(r.key)
-            {
-                continue;
+        if !four_at_a_time::<M>(self.q) {
+            for r in refs {
+                self.consider::<M>(r, &mut bound, &mut reject);
             }
-            self.stats.rays_scored += 1;
-            self.best
-                .offer(Cand::new(d, tie_key(r.seg.o, r.seg.d), r.key));
-            bound = self.best.bound();
-            reject = reject_above(bound);
+            return;
+        }
+        let mut blocks = refs.chunks_exact(4);
+        for block in &mut blocks {
+            let block: &[LeafRay; 4] = block.try_into().expect("chunks of four");
+            let mut pass = !four_rejected::<M>(block, self.q, reject) & 0b1111;
+            // In order, each against the bound as it tightens: what the plain loop does
+            // with the references the block test let through, and it drops none that the
+            // plain loop would keep.
+            while pass != 0 {
+                let lane = pass.trailing_zeros() as usize;
+                pass &= pass - 1;
+                self.consider::<M>(&block[lane], &mut bound, &mut reject);
+            }
+        }
+        for r in blocks.remainder() {
+            self.consider::<M>(r, &mut bound, &mut reject);
         }
     }
+
+    /// Scores one reference and offers it if it beats the k-th (`bound`, and `reject`
+    /// from it, are updated then).
+    #[inline(always)]
+    fn consider<const M: u8>(&mut self, r: &LeafRay, bound: &mut f32, reject: &mut f32) {
+        let Some(d) = knn_score_as::<M>(&r.seg, self.q, self.extension, *reject) else {
+            return;
+        };
+        if d > *bound
+            || (self.check_store && self.store.ray(r.key).is_none())
+            || !self.offered.insert(r.key)
+        {
+            return;
+        }
+        self.stats.rays_scored += 1;
+        self.best
+            .offer(Cand::new(d, tie_key(r.seg.o, r.seg.d), r.key));
+        *bound = self.best.bound();
+        *reject = reject_above(*bound);
+    }
+}
+
+/// True when the leaf scans of `q` under metric `M` first test references four at a
+/// time: surface queries (front side only) of the disc, and of the half-ball segment
+/// metric, without radius extension.
+#[inline(always)]
+fn four_at_a_time<const M: u8>(q: &KnnQuery) -> bool {
+    q.front_side
+        && !q.radius_extension
+        && match M {
+            TANGENT_PLANE => true,
+            SEGMENT => q.half_space,
+            _ => false,
+        }
+}
+
+/// Lane `i` of the result is set when reference `i` of `block` certainly scores `None`
+/// under [`knn_score_as`] with `reject` (for a query that [`four_at_a_time`] accepts):
+/// the same arithmetic, operation for operation, four lanes at once, so a lane is rejected
+/// only where the score itself would be. Lanes left clear are scored one by one.
+#[inline(always)]
+fn four_rejected<const M: u8>(block: &[LeafRay; 4], q: &KnnQuery, reject: f32) -> u32 {
+    let lanes = |f: fn(&Seg) -> f32| {
+        Vec4::new(
+            f(&block[0].seg),
+            f(&block[1].seg),
+            f(&block[2].seg),
+            f(&block[3].seg),
+        )
+    };
+    let (ox, oy, oz) = (lanes(|s| s.o.x), lanes(|s| s.o.y), lanes(|s| s.o.z));
+    let (dx, dy, dz) = (lanes(|s| s.d.x), lanes(|s| s.d.y), lanes(|s| s.d.z));
+    let (t0, t1) = (lanes(|s| s.t0), lanes(|s| s.t1));
+    let (x, n) = (q.point, q.normal);
+    let (xx, xy, xz) = (Vec4::splat(x.x), Vec4::splat(x.y), Vec4::splat(x.z));
+    let (nx, ny, nz) = (Vec4::splat(n.x), Vec4::splat(n.y), Vec4::splat(n.z));
+    // The front-side rule: `d·n ≥ 0` scores `None` (a NaN is left to the score).
+    let dn = dx * nx + dy * ny + dz * nz;
+    let mut out = dn.cmpge(Vec4::ZERO);
+    let t = if M == TANGENT_PLANE {
+        // `Seg::plane_crossing_squared`: the crossing must lie on the interval.
+        let t = ((xx - ox) * nx + (xy - oy) * ny + (xz - oz) * nz) / dn;
+        out |= t.cmplt(t0) | t.cmpgt(t1);
+        t
+    } else {
+        // `Seg::front_part` (here `d·n < 0`, so it ends where the ray crosses the plane),
+        // then `Seg::closest_squared` on it.
+        let a = (ox - xx) * nx + (oy - xy) * ny + (oz - xz) * nz;
+        let tb = t1.min(-a / dn);
+        out |= t0.cmpgt(tb);
+        let f = (xx - ox) * dx + (xy - oy) * dy + (xz - oz) * dz;
+        f.max(t0).min(tb)
+    };
+    let (px, py, pz) = (ox + dx * t - xx, oy + dy * t - xy, oz + dz * t - xz);
+    let d2 = px * px + py * py + pz * pz;
+    out |= d2.cmpgt(Vec4::splat(reject));
+    out.bitmask()
 }
 
 /// A squared distance above which a ray's distance is certainly above `bound`: `bound²`
@@ -729,6 +814,58 @@ mod tests {
 
     fn key(i: u64) -> RayKey {
         RayKey::from(KeyData::from_ffi((1 << 32) | i))
+    }
+
+    #[test]
+    fn four_at_a_time_rejects_exactly_the_rays_the_score_rejects() {
+        use crate::sampling::{CounterRng, Domain};
+        let mut rng = CounterRng::new(Domain::Misc, 11, 0, 0);
+        let mut v = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
+        let mut counts = [0usize; 2];
+        for i in 0..6_000 {
+            let metric = [Metric::TangentPlane, Metric::Segment][i % 2];
+            let q = KnnQuery::surface(v() * 0.5, v().normalize_or(Vec3::Y), metric, 8);
+            assert!(four_at_a_time::<TANGENT_PLANE>(&q) || four_at_a_time::<SEGMENT>(&q));
+            let block: [LeafRay; 4] = std::array::from_fn(|j| LeafRay {
+                seg: Seg {
+                    o: v(),
+                    // Some rays along the plane, and some starting past their end.
+                    d: if (i + j) % 13 == 0 {
+                        q.normal.any_orthonormal_vector()
+                    } else {
+                        v().normalize_or(Vec3::X)
+                    },
+                    t0: if (i + j) % 11 == 0 { 0.4 } else { 0.0 },
+                    t1: 0.2 + ((i + j) % 7) as f32 * 0.3,
+                },
+                key: key(j as u64),
+            });
+            let bound = [0.05, 0.3, 1.0, f32::INFINITY][(i / 2) % 4];
+            let reject = reject_above(bound);
+            let (mask, scores) = match metric {
+                Metric::TangentPlane => (
+                    four_rejected::<TANGENT_PLANE>(&block, &q, reject),
+                    block.map(|r| knn_score_as::<TANGENT_PLANE>(&r.seg, &q, 0.0, reject)),
+                ),
+                _ => (
+                    four_rejected::<SEGMENT>(&block, &q, reject),
+                    block.map(|r| knn_score_as::<SEGMENT>(&r.seg, &q, 0.0, reject)),
+                ),
+            };
+            for (lane, score) in scores.iter().enumerate() {
+                let rejected = mask & (1 << lane) != 0;
+                assert_eq!(
+                    rejected,
+                    score.is_none(),
+                    "query {i} lane {lane}: {score:?}"
+                );
+                counts[usize::from(rejected)] += 1;
+            }
+        }
+        assert!(
+            counts[0] > 1000 && counts[1] > 1000,
+            "{counts:?} kept / rejected"
+        );
     }
 
     #[test]
