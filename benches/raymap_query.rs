@@ -4,6 +4,10 @@
 //!
 //! Each iteration answers the whole grid (256 queries) on a map warmed up by one pass, so
 //! the figures are steady-state query costs; the first (refining) pass is printed.
+//!
+//! `raymap_box`: box queries (every ray meeting a box, as the swept-box search of an
+//! update makes them) on the same rays, with the map's default settings: a 1 m block's box
+//! at eight places across the floor, one thread, after one lazy query per box.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -187,5 +191,51 @@ fn bench_knn(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_knn);
+fn bench_box(c: &mut Criterion) {
+    let store = room_store();
+    let bounds = Aabb::new(Vec3::ZERO, ROOM);
+    let mut map = RayMap::new(&store, bounds, RayMapSettings::DEFAULT);
+    let boxes: Vec<Aabb> = (0..8)
+        .map(|i| {
+            let lo = Vec3::new(0.3 + 0.35 * i as f32, 0.0, 1.0 + 0.3 * i as f32);
+            Aabb::new(lo, lo + Vec3::ONE)
+        })
+        .collect();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut scratch = raymap::raymap::QueryScratch::new();
+    let mut keys = Vec::new();
+    let mut found = 0;
+    one.install(|| {
+        for b in &boxes {
+            map.rays_in_box(&store, *b, &mut scratch, &mut keys);
+            found += keys.len();
+        }
+    });
+    eprintln!(
+        "raymap_box: {} rays, {} references in {} nodes; {found} rays found in 8 boxes",
+        store.ray_count(),
+        map.reference_count(),
+        map.node_count()
+    );
+    let mut group = c.benchmark_group("raymap_box");
+    group.sample_size(20).throughput(Throughput::Elements(8));
+    group.bench_function("rays_in_box", |b| {
+        b.iter(|| {
+            one.install(|| {
+                let mut n = 0;
+                for bx in &boxes {
+                    map.rays_in_box_frozen(&store, *bx, &mut scratch, &mut keys);
+                    n += keys.len();
+                }
+                black_box(n)
+            })
+        });
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_knn, bench_box);
 criterion_main!(benches);

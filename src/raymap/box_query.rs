@@ -19,6 +19,8 @@
 
 use super::RayMap;
 use super::build::{Access, Frozen, Lazy};
+use super::geometry::clip_misses4;
+use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
 use super::scratch::QueryScratch;
 use crate::math::{Aabb, Vec3};
@@ -118,14 +120,25 @@ fn box_search<A: Access>(
                 return Vec::new();
             };
             let mut keys = Vec::new();
-            for r in &refs[start..end] {
+            let mut test = |r: &LeafRay| {
                 if let Some((t_in, _)) = r.seg.clip(aabb)
                     // Within the root box, where the leaves tile (a rounding away at most).
                     && owns(&node.bounds, &root, r.seg.at(t_in).clamp(root.min, root.max))
                 {
                     keys.push(r.key);
                 }
+            };
+            // Most references miss the box: four at a time are sorted out first.
+            let mut blocks = refs[start..end].chunks_exact(4);
+            for b in &mut blocks {
+                let mut met = !clip_misses4([&b[0].seg, &b[1].seg, &b[2].seg, &b[3].seg], aabb);
+                met &= 0b1111;
+                while met != 0 {
+                    test(&b[met.trailing_zeros() as usize]);
+                    met &= met - 1;
+                }
             }
+            blocks.remainder().iter().for_each(&mut test);
             // The store lookups in a loop of their own, so that their misses overlap.
             keys.retain(|&k| store.ray(k).is_some());
             keys

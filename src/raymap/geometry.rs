@@ -5,7 +5,9 @@
 //! inside the map's root box, see [`super::RayMap::indexed_interval`]). All query semantics
 //! are defined on that interval, so the tree and a brute-force scan agree exactly.
 
-use crate::math::{Aabb, Vec3};
+use glam::BVec4A;
+
+use crate::math::{Aabb, Vec3, Vec4};
 use crate::paths::StoredRay;
 
 /// Direction components smaller than this are treated as parallel to the slab (the ray
@@ -47,6 +49,34 @@ pub(crate) fn clip_interval(o: Vec3, d: Vec3, t0: f32, t1: f32, b: &Aabb) -> Opt
         t1 = t1.min(tf);
     }
     (!outside & (t0 <= t1)).then_some((t0, t1))
+}
+
+/// Lane `i` is set when [`Seg::clip`] of `segs[i]` against `b` is `None`: the arithmetic
+/// of [`clip_interval`], operation for operation, four segments at once (box queries test
+/// many segments against one box, most of which miss it).
+#[inline(always)]
+#[must_use]
+pub(crate) fn clip_misses4(segs: [&Seg; 4], b: &Aabb) -> u32 {
+    let lanes = |f: fn(&Seg) -> f32| Vec4::new(f(segs[0]), f(segs[1]), f(segs[2]), f(segs[3]));
+    let mut t0 = lanes(|s| s.t0);
+    let mut t1 = lanes(|s| s.t1);
+    let origin = [lanes(|s| s.o.x), lanes(|s| s.o.y), lanes(|s| s.o.z)];
+    let dir = [lanes(|s| s.d.x), lanes(|s| s.d.y), lanes(|s| s.d.z)];
+    let mut outside = BVec4A::splat(false);
+    for a in 0..3 {
+        let (oa, da) = (origin[a], dir[a]);
+        let (lo, hi) = (Vec4::splat(b.min[a]), Vec4::splat(b.max[a]));
+        let parallel = da.abs().cmplt(Vec4::splat(PARALLEL));
+        outside |= parallel & (oa.cmplt(lo) | oa.cmpgt(hi));
+        let inv = Vec4::ONE / Vec4::select(parallel, Vec4::ONE, da);
+        let (ta, tb) = ((lo - oa) * inv, (hi - oa) * inv);
+        let swap = ta.cmpgt(tb);
+        let tn = Vec4::select(parallel, Vec4::NEG_INFINITY, Vec4::select(swap, tb, ta));
+        let tf = Vec4::select(parallel, Vec4::INFINITY, Vec4::select(swap, ta, tb));
+        t0 = t0.max(tn);
+        t1 = t1.min(tf);
+    }
+    (outside | !t0.cmple(t1)).bitmask()
 }
 
 /// A ray restricted to its indexed interval: `o + t·d` for `t` in `[t0, t1]`.
@@ -288,6 +318,49 @@ mod tests {
             t0: 0.0,
             t1,
         }
+    }
+
+    #[test]
+    fn four_clips_at_once_miss_exactly_where_one_clip_does() {
+        use crate::sampling::{CounterRng, Domain};
+        let mut rng = CounterRng::new(Domain::Misc, 5, 0, 0);
+        let mut v = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
+        let mut counts = [0usize; 2];
+        for i in 0..8_000 {
+            let c = v() * 0.5;
+            let h = (v().abs() + Vec3::splat(0.05)) * 0.6;
+            let b = Aabb::new(c - h, c + h);
+            let segs: [Seg; 4] = std::array::from_fn(|j| {
+                let mut d = v().normalize_or(Vec3::X);
+                // Axis-parallel rays, exactly and within the parallel threshold.
+                match (i + j) % 9 {
+                    0 => d = Vec3::new(d.x, 0.0, d.z).normalize_or(Vec3::X),
+                    1 => d = Vec3::new(-0.0, d.y, 1e-31).normalize_or(Vec3::Y),
+                    2 => d = Vec3::Z,
+                    _ => {}
+                }
+                Seg {
+                    o: v(),
+                    d,
+                    t0: if (i + j) % 5 == 0 { 0.7 } else { 0.0 },
+                    t1: 0.3 + ((i + j) % 6) as f32 * 0.5,
+                }
+            });
+            let mask = clip_misses4([&segs[0], &segs[1], &segs[2], &segs[3]], &b);
+            for (lane, s) in segs.iter().enumerate() {
+                let missed = mask & (1 << lane) != 0;
+                assert_eq!(
+                    missed,
+                    s.clip(&b).is_none(),
+                    "case {i} lane {lane}: {s:?} {b:?}"
+                );
+                counts[usize::from(missed)] += 1;
+            }
+        }
+        assert!(
+            counts[0] > 2000 && counts[1] > 2000,
+            "{counts:?} met / missed"
+        );
     }
 
     #[test]
