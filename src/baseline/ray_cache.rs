@@ -395,7 +395,7 @@ impl RayCache {
             }
             // Accept if no ray outside the sphere can be nearer than the k-th.
             let need = if self.cands.len() == q.k {
-                self.cands.iter().map(|c| c.d).fold(0.0, f32::max)
+                self.cands.iter().map(Cand::d).fold(0.0, f32::max)
             } else {
                 q.max_distance
             };
@@ -422,7 +422,7 @@ impl RayCache {
         self.cands.sort_unstable();
         out.extend(self.cands.iter().map(|c| Neighbor {
             key: c.key(),
-            distance: c.d,
+            distance: c.d(),
         }));
     }
 }

@@ -166,24 +166,33 @@ pub(crate) fn tie_key(o: Vec3, d: Vec3) -> u32 {
 
 /// A candidate: ordered by distance, then by [`tie_key`], then by key bits (a total
 /// order, so answers are unique, and independent of keys but for exact collisions). 16
-/// bytes, as the candidate heap moves them often.
+/// bytes, as the candidate heap moves them often, and compared as two integers: the
+/// distance's bits (in the order of the distances, which are never negative) above the
+/// tie key, then the key bits.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Cand {
-    /// Metric distance, metres.
-    pub(crate) d: f32,
-    /// [`tie_key`] of the ray.
-    tie: u32,
+    /// Bits of the metric distance (metres) in the high half, [`tie_key`] in the low half.
+    rank: u64,
     /// The ray's key bits.
     id: u64,
 }
 
 impl Cand {
+    /// A candidate at distance `d` ≥ 0 (metres; `-0.0` counts as `0.0`).
     pub(crate) fn new(d: f32, tie: u32, key: RayKey) -> Self {
+        debug_assert!(d >= 0.0 || d.is_nan(), "negative distance {d}");
+        // Non-negative floats order as their bits do; `+ 0.0` turns a −0 into +0.
+        let bits = (d + 0.0).to_bits();
         Cand {
-            d,
-            tie,
+            rank: (u64::from(bits) << 32) | u64::from(tie),
             id: key.data().as_ffi(),
         }
+    }
+
+    /// The metric distance, metres.
+    #[inline]
+    pub(crate) fn d(&self) -> f32 {
+        f32::from_bits((self.rank >> 32) as u32)
     }
 
     /// The ray.
@@ -195,7 +204,7 @@ impl Cand {
 
 impl PartialEq for Cand {
     fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
+        (self.rank, self.id) == (o.rank, o.id)
     }
 }
 impl Eq for Cand {}
@@ -205,11 +214,9 @@ impl PartialOrd for Cand {
     }
 }
 impl Ord for Cand {
+    #[inline]
     fn cmp(&self, o: &Self) -> Ordering {
-        self.d
-            .total_cmp(&o.d)
-            .then(self.tie.cmp(&o.tie))
-            .then(self.id.cmp(&o.id))
+        (self.rank, self.id).cmp(&(o.rank, o.id))
     }
 }
 
@@ -296,13 +303,13 @@ impl Best<'_> {
     /// Nodes with a lower bound above this cannot hold a better ray.
     #[inline]
     fn bound(&self) -> f32 {
-        self.kth().map_or(self.cap, |c| c.d.min(self.cap))
+        self.kth().map_or(self.cap, |c| c.d().min(self.cap))
     }
 
     /// Offers a ray at distance `d`.
     #[inline]
     fn offer(&mut self, c: Cand) {
-        if c.d > self.cap {
+        if c.d() > self.cap {
             return;
         }
         match self.mode {
@@ -350,7 +357,7 @@ impl Best<'_> {
         self.buf.sort_unstable();
         out.extend(self.buf.iter().map(|c| Neighbor {
             key: c.key(),
-            distance: c.d,
+            distance: c.d(),
         }));
     }
 }
