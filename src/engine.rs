@@ -213,6 +213,13 @@ impl Engine {
                 "ray extension {ext} must be finite and non-negative"
             )));
         }
+        if settings.photons.photons > crate::photon::MAX_PHOTONS {
+            return Err(Error::InvalidSetting(format!(
+                "{} photon paths are more than the {} an engine takes",
+                settings.photons.photons,
+                crate::photon::MAX_PHOTONS
+            )));
+        }
         if settings.ray_map.max_leaf_rays == 0 {
             return Err(Error::InvalidSetting(
                 "ray map leaves must hold at least one ray".into(),

@@ -118,6 +118,21 @@ fn assert_no_ray_missed(stats: &UpdateStats) {
     assert_eq!(check.missed_rays, 0, "{stats:?}");
 }
 
+#[test]
+fn settings_an_engine_cannot_hold_are_refused_before_tracing() {
+    let too_many = settings(raymap::photon::MAX_PHOTONS + 1, 1);
+    match Engine::new(cornell(), too_many) {
+        Err(Error::InvalidSetting(m)) => assert!(m.contains("photon paths"), "{m}"),
+        other => panic!("expected an invalid setting, got {:?}", other.map(|_| ())),
+    }
+    let mut nan_extension = settings(100, 1);
+    nan_extension.ray_map.extension = f32::NAN;
+    assert!(matches!(
+        Engine::new(cornell(), nan_extension),
+        Err(Error::InvalidSetting(_))
+    ));
+}
+
 fn translated(engine: &Engine, name: &str, by: Vec3) -> Affine3A {
     let i = engine.object_index(name).unwrap();
     Affine3A::from_translation(by) * engine.scene().instances[i].world_from_object

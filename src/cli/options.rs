@@ -92,7 +92,7 @@ pub struct SharedOptions {
     pub max_depth: u32,
     /// Photon paths traced from the lights, at most 100 million (each path keeps about
     /// 300 bytes of rays, so 100 million take some 30 GB before any ray map).
-    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..=100_000_000))]
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..=i64::from(raymap::photon::MAX_PHOTONS)))]
     pub photons: u32,
     /// Neighbours per density estimate (caustic estimates use half as many).
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]

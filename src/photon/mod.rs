@@ -29,6 +29,10 @@ pub use trace::{
     MAX_RAYS_PER_PATH, NO_LIGHT, retrace_from, retrace_from_into, trace_path, trace_path_into,
 };
 
+/// The most photon paths an [`crate::engine::Engine`] (and the command line) accepts: each
+/// path keeps about 300 bytes of rays, so 100 million take some 30 GB before any ray map.
+pub const MAX_PHOTONS: u32 = 100_000_000;
+
 /// How photon paths are traced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PhotonSettings {
