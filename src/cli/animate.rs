@@ -14,7 +14,7 @@ use raymap::render::{DensitySource, PreparedScene, RenderSettings};
 use raymap::scene::Camera;
 
 use super::frames::{
-    Timeline, check_parent_dir, ensure_parent_dir, frame_path, has_frame_number, parse_frame_range,
+    Timeline, check_parent_dir, ensure_parent_dir, frame_path, frames_arg, has_frame_number,
     pose_engine, write_text_atomically,
 };
 use super::options::{Integrator, SharedOptions};
@@ -83,13 +83,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     }
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
-    // Parsed here rather than by clap, so that the message stays on one line.
-    let range = a
-        .frames
-        .as_deref()
-        .map(parse_frame_range)
-        .transpose()
-        .map_err(|e| anyhow::Error::new(super::usage::UsageError(format!("--frames: {e}"))))?;
+    let range = frames_arg(a.frames.as_deref())?;
 
     // Check every input and output before any tracing.
     let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;

@@ -16,7 +16,7 @@ use raymap::photon::trace_photons_with_stats;
 use raymap::raymap::{KnnQuery, Neighbor, RayMap, RayMapSettings};
 use raymap::render::{PreparedScene, visible_points};
 
-use super::frames::{Timeline, parse_frame_range, pose_engine};
+use super::frames::{Timeline, frames_arg, pose_engine};
 use super::options::{ExtensionArg, Integrator, SharedOptions};
 use super::progress;
 use super::usage::usage_bail;
@@ -365,12 +365,7 @@ fn ms(since: Instant) -> f64 {
 
 fn update(a: UpdateArgs) -> anyhow::Result<()> {
     let s = &a.shared;
-    let range = a
-        .frames
-        .as_deref()
-        .map(parse_frame_range)
-        .transpose()
-        .map_err(|e| anyhow::Error::new(super::usage::UsageError(format!("--frames: {e}"))))?;
+    let range = frames_arg(a.frames.as_deref())?;
     let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
     let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
     timeline.check_poses(&rest, timeline.frames.clone())?;

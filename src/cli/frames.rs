@@ -53,6 +53,14 @@ pub fn parse_frame_range(s: &str) -> Result<FrameRange, String> {
     Ok(FrameRange { start, end })
 }
 
+/// The `--frames` argument, parsed (a malformed range is a usage error). Parsed here
+/// rather than by clap so that the message stays on one line.
+pub fn frames_arg(arg: Option<&str>) -> anyhow::Result<Option<FrameRange>> {
+    arg.map(parse_frame_range)
+        .transpose()
+        .map_err(|e| super::usage::usage_error(format!("--frames: {e}")))
+}
+
 /// The most frames one `animate` or `bench update` run plays (over nine hours at 30 fps);
 /// longer animations are played in `--frames` ranges, which give the same frames.
 pub const MAX_FRAMES_PER_RUN: u32 = 1_000_000;

@@ -20,10 +20,15 @@ impl fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
+/// A [`UsageError`] with `message`, as an `anyhow` error.
+pub fn usage_error(message: String) -> anyhow::Error {
+    anyhow::Error::new(UsageError(message))
+}
+
 /// Returns early with a [`UsageError`] whose message is formatted like `format!`.
 macro_rules! usage_bail {
     ($($arg:tt)*) => {
-        return Err(anyhow::Error::new($crate::cli::usage::UsageError(format!($($arg)*))))
+        return Err($crate::cli::usage::usage_error(format!($($arg)*)))
     };
 }
 pub(crate) use usage_bail;

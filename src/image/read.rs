@@ -27,11 +27,7 @@ pub fn read_exr_channels(path: &Path) -> Result<(usize, usize, Channels), ImageE
         message,
     };
     // Open ourselves first so a missing file is an I/O error, not a decoder message.
-    let file = std::fs::File::open(path).map_err(|source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    check_exr_magic(path)?;
+    let file = open_exr(path)?;
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -136,21 +132,24 @@ const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 /// The first eight bytes of every PNG file.
 const PNG_MAGIC: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
 
-/// Fails with [`ImageError::Exr`] naming what the file is instead when it does not start
-/// like an OpenEXR file (the decoder would only say that its identifier is missing).
-fn check_exr_magic(path: &Path) -> Result<(), ImageError> {
-    use std::io::Read;
+/// Opens the EXR file at `path`, positioned at its start. Fails with [`ImageError::Io`]
+/// when it cannot be read, and with [`ImageError::Exr`] naming what the file is instead
+/// when it does not start like an OpenEXR file (the decoder would only say that its
+/// identifier is missing).
+fn open_exr(path: &Path) -> Result<std::fs::File, ImageError> {
+    use std::io::{Read, Seek};
+    let io = |source| ImageError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
     let mut head = Vec::with_capacity(8);
-    std::fs::File::open(path)
-        .and_then(|f| f.take(8).read_to_end(&mut head))
-        .map_err(|source| ImageError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+    (&mut file).take(8).read_to_end(&mut head).map_err(io)?;
+    file.rewind().map_err(io)?;
     let what = if head.is_empty() {
         "the file is empty"
     } else if head.starts_with(&EXR_MAGIC) {
-        return Ok(());
+        return Ok(file);
     } else if head.starts_with(&PNG_MAGIC) {
         "this is a PNG file, not an OpenEXR one"
     } else {
@@ -203,11 +202,12 @@ pub fn image_size(path: &Path) -> Result<(usize, usize), ImageError> {
             .map_err(|e| png_err(e.to_string()))?;
         return Ok((w as usize, h as usize));
     }
-    check_exr_magic(path)?;
-    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| ImageError::Exr {
-        path: path.to_path_buf(),
-        message: describe_exr_error(&e),
-    })?;
+    let file = std::io::BufReader::new(open_exr(path)?);
+    let meta =
+        exr::meta::MetaData::read_from_buffered(file, false).map_err(|e| ImageError::Exr {
+            path: path.to_path_buf(),
+            message: describe_exr_error(&e),
+        })?;
     let header = meta.headers.first().ok_or_else(|| ImageError::Exr {
         path: path.to_path_buf(),
         message: "no layer".to_string(),

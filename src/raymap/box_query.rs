@@ -19,7 +19,7 @@
 
 use super::RayMap;
 use super::build::{Access, Frozen, Lazy};
-use super::geometry::clip_misses4;
+use super::geometry::{SegLanes, clip_misses4};
 use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
 use super::scratch::QueryScratch;
@@ -129,16 +129,16 @@ fn box_search<A: Access>(
                 }
             };
             // Most references miss the box: four at a time are sorted out first.
-            let mut blocks = refs[start..end].chunks_exact(4);
-            for b in &mut blocks {
-                let mut met = !clip_misses4([&b[0].seg, &b[1].seg, &b[2].seg, &b[3].seg], aabb);
-                met &= 0b1111;
+            let (blocks, rest) = refs[start..end].as_chunks::<4>();
+            for b in blocks {
+                let lanes = SegLanes::new(b.each_ref().map(|r| &r.seg));
+                let mut met = !clip_misses4(&lanes, aabb) & 0b1111;
                 while met != 0 {
                     test(&b[met.trailing_zeros() as usize]);
                     met &= met - 1;
                 }
             }
-            blocks.remainder().iter().for_each(&mut test);
+            rest.iter().for_each(&mut test);
             // The store lookups in a loop of their own, so that their misses overlap.
             keys.retain(|&k| store.ray(k).is_some());
             keys

@@ -51,20 +51,43 @@ pub(crate) fn clip_interval(o: Vec3, d: Vec3, t0: f32, t1: f32, b: &Aabb) -> Opt
     (!outside & (t0 <= t1)).then_some((t0, t1))
 }
 
-/// Lane `i` is set when [`Seg::clip`] of `segs[i]` against `b` is `None`: the arithmetic
+/// Four segments, component by component in `Vec4` lanes: what the four-at-a-time tests
+/// of box and kNN scans compute on.
+pub(crate) struct SegLanes {
+    /// Origin x, y, z.
+    pub o: [Vec4; 3],
+    /// Direction x, y, z.
+    pub d: [Vec4; 3],
+    /// Start of the indexed interval.
+    pub t0: Vec4,
+    /// End of the indexed interval.
+    pub t1: Vec4,
+}
+
+impl SegLanes {
+    /// Segment `i` in lane `i`.
+    #[inline(always)]
+    pub(crate) fn new(segs: [&Seg; 4]) -> Self {
+        let lanes = |f: fn(&Seg) -> f32| Vec4::new(f(segs[0]), f(segs[1]), f(segs[2]), f(segs[3]));
+        SegLanes {
+            o: [lanes(|s| s.o.x), lanes(|s| s.o.y), lanes(|s| s.o.z)],
+            d: [lanes(|s| s.d.x), lanes(|s| s.d.y), lanes(|s| s.d.z)],
+            t0: lanes(|s| s.t0),
+            t1: lanes(|s| s.t1),
+        }
+    }
+}
+
+/// Lane `i` is set when [`Seg::clip`] of segment `i` against `b` is `None`: the arithmetic
 /// of [`clip_interval`], operation for operation, four segments at once (box queries test
 /// many segments against one box, most of which miss it).
 #[inline(always)]
 #[must_use]
-pub(crate) fn clip_misses4(segs: [&Seg; 4], b: &Aabb) -> u32 {
-    let lanes = |f: fn(&Seg) -> f32| Vec4::new(f(segs[0]), f(segs[1]), f(segs[2]), f(segs[3]));
-    let mut t0 = lanes(|s| s.t0);
-    let mut t1 = lanes(|s| s.t1);
-    let origin = [lanes(|s| s.o.x), lanes(|s| s.o.y), lanes(|s| s.o.z)];
-    let dir = [lanes(|s| s.d.x), lanes(|s| s.d.y), lanes(|s| s.d.z)];
+pub(crate) fn clip_misses4(segs: &SegLanes, b: &Aabb) -> u32 {
+    let (mut t0, mut t1) = (segs.t0, segs.t1);
     let mut outside = BVec4A::splat(false);
     for a in 0..3 {
-        let (oa, da) = (origin[a], dir[a]);
+        let (oa, da) = (segs.o[a], segs.d[a]);
         let (lo, hi) = (Vec4::splat(b.min[a]), Vec4::splat(b.max[a]));
         let parallel = da.abs().cmplt(Vec4::splat(PARALLEL));
         outside |= parallel & (oa.cmplt(lo) | oa.cmpgt(hi));
@@ -346,7 +369,7 @@ mod tests {
                     t1: 0.3 + ((i + j) % 6) as f32 * 0.5,
                 }
             });
-            let mask = clip_misses4([&segs[0], &segs[1], &segs[2], &segs[3]], &b);
+            let mask = clip_misses4(&SegLanes::new(segs.each_ref()), &b);
             for (lane, s) in segs.iter().enumerate() {
                 let missed = mask & (1 << lane) != 0;
                 assert_eq!(

@@ -38,7 +38,7 @@ use std::collections::BinaryHeap;
 use slotmap::Key;
 
 use super::build::{Access, Frozen, Lazy};
-use super::geometry::{Seg, box_behind, box_distance, dot3, plane_meets_box};
+use super::geometry::{Seg, SegLanes, box_behind, box_distance, dot3, plane_meets_box};
 use super::key_set::KeySet;
 use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
@@ -569,9 +569,8 @@ impl LeafScan<'_, '_> {
             }
             return;
         }
-        let mut blocks = refs.chunks_exact(4);
-        for block in &mut blocks {
-            let block: &[LeafRay; 4] = block.try_into().expect("chunks of four");
+        let (blocks, rest) = refs.as_chunks::<4>();
+        for block in blocks {
             let mut pass = !four_rejected::<M>(block, self.q, reject) & 0b1111;
             // In order, each against the bound as it tightens: what the plain loop does
             // with the references the block test let through, and it drops none that the
@@ -582,7 +581,7 @@ impl LeafScan<'_, '_> {
                 self.consider::<M>(&block[lane], &mut bound, &mut reject);
             }
         }
-        for r in blocks.remainder() {
+        for r in rest {
             self.consider::<M>(r, &mut bound, &mut reject);
         }
     }
@@ -628,17 +627,12 @@ fn four_at_a_time<const M: u8>(q: &KnnQuery) -> bool {
 /// only where the score itself would be. Lanes left clear are scored one by one.
 #[inline(always)]
 fn four_rejected<const M: u8>(block: &[LeafRay; 4], q: &KnnQuery, reject: f32) -> u32 {
-    let lanes = |f: fn(&Seg) -> f32| {
-        Vec4::new(
-            f(&block[0].seg),
-            f(&block[1].seg),
-            f(&block[2].seg),
-            f(&block[3].seg),
-        )
-    };
-    let (ox, oy, oz) = (lanes(|s| s.o.x), lanes(|s| s.o.y), lanes(|s| s.o.z));
-    let (dx, dy, dz) = (lanes(|s| s.d.x), lanes(|s| s.d.y), lanes(|s| s.d.z));
-    let (t0, t1) = (lanes(|s| s.t0), lanes(|s| s.t1));
+    let SegLanes {
+        o: [ox, oy, oz],
+        d: [dx, dy, dz],
+        t0,
+        t1,
+    } = SegLanes::new(block.each_ref().map(|r| &r.seg));
     let (x, n) = (q.point, q.normal);
     let (xx, xy, xz) = (Vec4::splat(x.x), Vec4::splat(x.y), Vec4::splat(x.z));
     let (nx, ny, nz) = (Vec4::splat(n.x), Vec4::splat(n.y), Vec4::splat(n.z));
@@ -832,7 +826,20 @@ mod tests {
         for i in 0..6_000 {
             let metric = [Metric::TangentPlane, Metric::Segment][i % 2];
             let q = KnnQuery::surface(v() * 0.5, v().normalize_or(Vec3::Y), metric, 8);
-            assert!(four_at_a_time::<TANGENT_PLANE>(&q) || four_at_a_time::<SEGMENT>(&q));
+            let applies = |q: &KnnQuery| match metric {
+                Metric::TangentPlane => four_at_a_time::<TANGENT_PLANE>(q),
+                _ => four_at_a_time::<SEGMENT>(q),
+            };
+            assert!(applies(&q));
+            // Not for queries the block test does not model.
+            assert!(!applies(&KnnQuery {
+                radius_extension: true,
+                ..q
+            }));
+            assert!(!applies(&KnnQuery {
+                front_side: false,
+                ..q
+            }));
             let block: [LeafRay; 4] = std::array::from_fn(|j| LeafRay {
                 seg: Seg {
                     o: v(),

@@ -7,8 +7,9 @@
 //! is the removed batch when that pays; in a map that does not defer (below), removals
 //! that reach most leaves anyway (a reshot path's rays spread over the whole map) filter
 //! every leaf instead of walking. Then every reached leaf (or every leaf) is filtered once
-//! against the removed keys and extended with its new references, leaves in parallel; last, the direction bounds of the interior nodes are
-//! grown bottom-up to hold their children's. Whatever the thread count, the references
+//! against the removed keys and extended with its new references, leaves in parallel;
+//! last, the direction bounds of the interior nodes are grown bottom-up to hold their
+//! children's. Whatever the thread count, the references
 //! come out in the same order.
 //!
 //! # Deferred filtering of large leaves
