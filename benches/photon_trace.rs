@@ -4,14 +4,18 @@
 //! - `raw_bvh_rays`: incoherent random rays (origins uniform in the scene bounds,
 //!   directions uniform on the sphere) through `scene.accel.intersect`;
 //! - `raw_bvh_photon_rays`: the stored photon rays themselves replayed through
-//!   `scene.accel.intersect` (the same ray distribution, so the ratio isolates the cost of
-//!   the walk: surface interaction, BSDF sampling, storing).
+//!   `scene.accel.intersect` in path order (the same ray distribution, so the ratio
+//!   isolates the cost of the walk: surface interaction, BSDF sampling, storing). Path
+//!   order is the most cache-friendly order for these rays (each starts where the one
+//!   before ended); the summary also replays them in the tracer's own order (breadth first
+//!   per chunk of paths, see `trace_paths_into`).
 //!
 //!
 //! `suffix_retrace` times what an incremental update does per reshot path: recovering the
 //! surface the kept ray ended on (through the whole scene, or through the instance the
-//! ray records — what [`retrace_from`] does) and the whole suffix retrace, for the first
-//! ray of every 7th path (one thread).
+//! ray records — what [`retrace_from`] does) and the whole suffix retrace, path by path
+//! or breadth first in one batch (what reshooting does), for the first ray of every 7th
+//! path (one thread).
 //!
 //! `cargo bench --bench photon_trace -- --warm-up-time 1 --measurement-time 3`
 
@@ -26,7 +30,9 @@ use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Ray, Vec3};
 use raymap::paths::PathStore;
 use raymap::paths::StoredRay;
-use raymap::photon::{PhotonSettings, retrace_from, trace_photons};
+use raymap::photon::{
+    PathStart, PhotonSettings, TRACE_CHUNK, retrace_from, trace_batch_into, trace_photons,
+};
 use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain, sample_uniform_sphere};
 
@@ -71,16 +77,21 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .expect("thread pool")
 }
 
-/// Best-of-3 wall time of `f`.
-fn best_of_3(mut f: impl FnMut()) -> Duration {
-    (0..3)
-        .map(|_| {
+/// Rounds of the summary's interleaved timings.
+const SUMMARY_ROUNDS: usize = 7;
+
+/// Best wall times of each of `runs` over [`SUMMARY_ROUNDS`] rounds, the runs taking turns
+/// within a round so that a slow spell of the machine hits them alike.
+fn interleaved_best<const N: usize>(runs: &mut [&mut dyn FnMut(); N]) -> [Duration; N] {
+    let mut best = [Duration::MAX; N];
+    for _ in 0..SUMMARY_ROUNDS {
+        for (run, b) in runs.iter_mut().zip(&mut best) {
             let t = Instant::now();
-            f();
-            t.elapsed()
-        })
-        .min()
-        .unwrap_or_default()
+            run();
+            *b = (*b).min(t.elapsed());
+        }
+    }
+    best
 }
 
 fn bench(c: &mut Criterion) {
@@ -95,6 +106,14 @@ fn bench(c: &mut Criterion) {
         .rays()
         .map(|(_, r)| Ray::new(r.origin, r.dir))
         .collect();
+    // The same rays in the order the tracer traces them: chunk by chunk, within a chunk
+    // bounce by bounce, within a bounce by path.
+    let mut in_trace_order: Vec<&StoredRay> = store.rays().map(|(_, r)| r).collect();
+    in_trace_order.sort_by_key(|r| (r.path / TRACE_CHUNK, r.bounce, r.path));
+    let replay_trace_order: Vec<Ray> = in_trace_order
+        .iter()
+        .map(|r| Ray::new(r.origin, r.dir))
+        .collect();
     let random = random_rays(&scene, RAW_RAYS);
     let escaped = store.rays().filter(|(_, r)| !r.length.is_finite()).count();
     eprintln!(
@@ -107,30 +126,41 @@ fn bench(c: &mut Criterion) {
         std::mem::size_of::<raymap::paths::StoredRay>()
     );
 
-    // A quick summary with the ratios, outside criterion's statistics (best of 3).
+    // A quick summary with the ratios, outside criterion's statistics (best of
+    // SUMMARY_ROUNDS interleaved runs each).
     for threads in THREADS {
         let p = pool(threads);
-        let photon = best_of_3(|| {
-            black_box(p.install(|| trace_photons(&scene, &settings)));
-        });
-        let random_t = best_of_3(|| {
-            black_box(p.install(|| raw(&scene, &random)));
-        });
-        let replay_t = best_of_3(|| {
-            black_box(p.install(|| raw(&scene, &replay)));
-        });
+        let [photon, random_t, replay_t, trace_order_t] = interleaved_best(&mut [
+            &mut || {
+                black_box(p.install(|| trace_photons(&scene, &settings)));
+            },
+            &mut || {
+                black_box(p.install(|| raw(&scene, &random)));
+            },
+            &mut || {
+                black_box(p.install(|| raw(&scene, &replay)));
+            },
+            &mut || {
+                black_box(p.install(|| raw(&scene, &replay_trace_order)));
+            },
+        ]);
         let photon_rays = rays_per_run as f64 / photon.as_secs_f64();
-        let random_rays = RAW_RAYS as f64 / random_t.as_secs_f64();
-        let replay_rays = replay.len() as f64 / replay_t.as_secs_f64();
+        let rate = |rays: usize, t: Duration| rays as f64 / t.as_secs_f64();
+        let random_rays = rate(random.len(), random_t);
+        let replay_rays = rate(replay.len(), replay_t);
+        let trace_order_rays = rate(replay_trace_order.len(), trace_order_t);
         eprintln!(
             "{threads} thread(s): photon {:.0} paths/s, {:.3} Mrays/s | raw random {:.3} \
-             Mrays/s (ratio {:.2}) | raw photon rays {:.3} Mrays/s (ratio {:.2})",
+             Mrays/s (ratio {:.2}) | raw photon rays in path order {:.3} Mrays/s (ratio \
+             {:.2}), in trace order {:.3} Mrays/s (ratio {:.2})",
             f64::from(PATHS) / photon.as_secs_f64(),
             photon_rays * 1e-6,
             random_rays * 1e-6,
             photon_rays / random_rays,
             replay_rays * 1e-6,
-            photon_rays / replay_rays
+            photon_rays / replay_rays,
+            trace_order_rays * 1e-6,
+            photon_rays / trace_order_rays
         );
     }
 
@@ -200,6 +230,23 @@ fn bench(c: &mut Criterion) {
                 kept.iter()
                     .map(|(i, r)| retrace_from(&scene, &settings, *i, 1, r).len())
                     .sum::<usize>()
+            })
+        });
+    });
+    let starts: Vec<PathStart> = kept
+        .iter()
+        .map(|&(index, prefix)| PathStart::Resume {
+            index,
+            from_bounce: 1,
+            prefix,
+        })
+        .collect();
+    suffix.bench_function("whole_suffix_breadth_first", |b| {
+        b.iter(|| {
+            one.install(|| {
+                let (mut ends, mut rays) = (Vec::new(), Vec::new());
+                trace_batch_into(&scene, &settings, &starts, &mut ends, &mut rays);
+                rays.len()
             })
         });
     });

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::dynamic::cuts::Cuts;
 use crate::paths::{PathStore, RayKey, StoredRay};
-use crate::photon::{PhotonSettings, retrace_from_into, trace_path_into};
+use crate::photon::{PathStart, PhotonSettings, trace_batch_into};
 use crate::render::PreparedScene;
 
 /// Paths traced by one parallel task.
@@ -95,28 +95,30 @@ pub fn reshoot(
         jobs[(b * batch).min(end)..end]
             .par_chunks(PATHS_PER_TASK)
             .map(|task| {
-                let mut traced = Traced {
-                    ends: Vec::with_capacity(task.len()),
-                    rays: Vec::with_capacity(task.len() * 4),
-                };
-                for job in task {
-                    let light = match &job.prefix {
-                        Some(prefix) => {
-                            retrace_from_into(
-                                scene,
-                                settings,
-                                job.path,
-                                job.cut,
-                                prefix,
-                                &mut traced.rays,
-                            );
-                            None
-                        }
-                        None => Some(trace_path_into(scene, settings, job.path, &mut traced.rays)),
-                    };
-                    traced.ends.push((light, traced.rays.len()));
-                }
-                traced
+                let starts: Vec<PathStart> = task
+                    .iter()
+                    .map(|job| match job.prefix {
+                        Some(prefix) => PathStart::Resume {
+                            index: job.path,
+                            from_bounce: job.cut,
+                            prefix,
+                        },
+                        None => PathStart::Emit(job.path),
+                    })
+                    .collect();
+                let mut ends = Vec::with_capacity(task.len());
+                let mut rays = Vec::with_capacity(task.len() * 4);
+                trace_batch_into(scene, settings, &starts, &mut ends, &mut rays);
+                let ends = ends
+                    .iter()
+                    .zip(task)
+                    .map(|(&(light, end), job)| {
+                        // A resumed path keeps its light; a path traced anew sets it.
+                        let light = job.prefix.is_none().then_some(light);
+                        (light, end as usize)
+                    })
+                    .collect();
+                Traced { ends, rays }
             })
             .collect()
     };

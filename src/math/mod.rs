@@ -4,11 +4,13 @@
 
 mod aabb;
 mod frame;
+mod prefetch;
 mod ray;
 
 pub use aabb::Aabb;
 pub use frame::Frame;
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec2, Vec3, Vec3A, Vec4};
+pub use prefetch::prefetch;
 pub use ray::Ray;
 
 /// Offsets a surface point along its geometric normal `ng` so that a ray leaving it towards

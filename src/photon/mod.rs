@@ -26,7 +26,8 @@ use crate::render::PreparedScene;
 
 pub use emit::{Emission, emit_photon};
 pub use trace::{
-    MAX_RAYS_PER_PATH, NO_LIGHT, retrace_from, retrace_from_into, trace_path, trace_path_into,
+    MAX_RAYS_PER_PATH, NO_LIGHT, PathStart, retrace_from, retrace_from_into, trace_batch_into,
+    trace_path, trace_path_into, trace_paths_into,
 };
 
 /// The most photon paths an [`crate::engine::Engine`] (and the command line) accepts: each
@@ -59,8 +60,8 @@ impl Default for PhotonSettings {
     }
 }
 
-/// Paths traced per rayon task.
-const CHUNK: u32 = 256;
+/// Paths traced per rayon task, breadth first (see [`trace_paths_into`]).
+pub const TRACE_CHUNK: u32 = 256;
 /// Chunks traced before their rays are moved into the store (bounds peak memory).
 const CHUNKS_PER_BATCH: u32 = 64;
 
@@ -77,7 +78,7 @@ type Chunk = (Vec<(u32, u32)>, Vec<StoredRay>);
 #[must_use]
 pub fn trace_photons(scene: &PreparedScene, settings: &PhotonSettings) -> PathStore {
     let n = settings.photons;
-    let chunks = n.div_ceil(CHUNK);
+    let chunks = n.div_ceil(TRACE_CHUNK);
     let batch = |b: u32| -> Vec<Chunk> {
         let (first_chunk, end_chunk) = (
             b * CHUNKS_PER_BATCH,
@@ -86,13 +87,10 @@ pub fn trace_photons(scene: &PreparedScene, settings: &PhotonSettings) -> PathSt
         (first_chunk..end_chunk)
             .into_par_iter()
             .map(|c| {
-                let (first, last) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                let (first, last) = (c * TRACE_CHUNK, ((c + 1) * TRACE_CHUNK).min(n));
                 let mut ends = Vec::with_capacity((last - first) as usize);
                 let mut rays = Vec::with_capacity((last - first) as usize * 4);
-                for i in first..last {
-                    let light = trace_path_into(scene, settings, i, &mut rays);
-                    ends.push((light, rays.len() as u32));
-                }
+                trace_paths_into(scene, settings, first..last, &mut ends, &mut rays);
                 (ends, rays)
             })
             .collect()

@@ -74,20 +74,229 @@ pub fn trace_path_into(
     index: u32,
     out: &mut Vec<StoredRay>,
 ) -> u32 {
-    if max_rays(settings) == 0 {
-        return NO_LIGHT;
-    }
-    let Some(e) = emit_photon(scene, settings.seed, settings.photons, index) else {
+    let Some((light, first)) = emitted(scene, settings, index) else {
         return NO_LIGHT;
     };
+    walk(scene, settings, index, 0, first, out);
+    light
+}
+
+/// The light and first ray of path `index`; `None` when the path has no rays (no light,
+/// or `max_depth` 0).
+fn emitted(scene: &PreparedScene, settings: &PhotonSettings, index: u32) -> Option<(u32, Pending)> {
+    if max_rays(settings) == 0 {
+        return None;
+    }
+    let e = emit_photon(scene, settings.seed, settings.photons, index)?;
     let first = Pending {
         origin: e.origin,
         dir: e.dir,
         power: e.power,
         flags: RayFlags::default(),
     };
-    walk(scene, settings, index, 0, first, out);
-    e.light
+    Some((e.light, first))
+}
+
+/// Ray `from_bounce` of path `index`, scattered at the end of its kept ray `prefix`
+/// (bounce `from_bounce − 1`); `None` when the suffix is empty (see [`retrace_from`]).
+fn resumed(
+    scene: &PreparedScene,
+    settings: &PhotonSettings,
+    index: u32,
+    from_bounce: u32,
+    prefix: &StoredRay,
+) -> Option<Pending> {
+    debug_assert!(
+        from_bounce == 0
+            || from_bounce > MAX_RAYS_PER_PATH
+            || u32::from(prefix.bounce) + 1 == from_bounce,
+        "prefix ray has bounce {} but the suffix starts at {from_bounce}",
+        prefix.bounce
+    );
+    if from_bounce == 0 || from_bounce >= max_rays(settings) || !prefix.length.is_finite() {
+        return None;
+    }
+    // The prefix ray still ends where it ended, on instance `end_instance`: that instance
+    // alone gives the same hit as the whole scene, for a fraction of the traversal.
+    let ray = Ray::new(prefix.origin, prefix.dir);
+    let (_, si) = scene.intersect_instance(prefix.end_instance, &ray)?;
+    scatter(scene, settings, index, from_bounce, prefix, &si)
+}
+
+/// How many hits ahead [`trace_paths_into`] starts loading a hit's vertex data (and twice
+/// as far ahead its triangle's indices).
+const PREFETCH_DISTANCE: usize = 4;
+
+/// Where a path of [`trace_batch_into`] begins.
+#[derive(Clone, Copy, Debug)]
+pub enum PathStart {
+    /// Path `index` from its light: what [`trace_path_into`] traces.
+    Emit(u32),
+    /// Path `index` from bounce `from_bounce` on, continuing from its kept ray `prefix`
+    /// (bounce `from_bounce − 1`): what [`retrace_from_into`] traces.
+    Resume {
+        /// Path index.
+        index: u32,
+        /// First bounce traced.
+        from_bounce: u32,
+        /// The path's kept ray before `from_bounce`.
+        prefix: StoredRay,
+    },
+}
+
+/// A path of [`trace_batch_into`] whose next ray is about to be traced.
+#[derive(Clone, Copy, Debug)]
+struct InFlight {
+    /// Position of the path's start in the batch.
+    slot: u32,
+    index: u32,
+    bounce: u32,
+    ray: Pending,
+}
+
+/// Traces the paths `paths` (consecutive indices) from their lights, as
+/// [`trace_batch_into`] with one [`PathStart::Emit`] per path.
+pub fn trace_paths_into(
+    scene: &PreparedScene,
+    settings: &PhotonSettings,
+    paths: std::ops::Range<u32>,
+    ends: &mut Vec<(u32, u32)>,
+    out: &mut Vec<StoredRay>,
+) {
+    let starts: Vec<PathStart> = paths.map(PathStart::Emit).collect();
+    trace_batch_into(scene, settings, &starts, ends, out);
+}
+
+/// Traces the paths of `starts` breadth first, one bounce of every path in flight at a
+/// time, and appends their rays to `out` in the order of `starts`, each path's rays in
+/// bounce order: exactly what [`trace_path_into`] and [`retrace_from_into`] give path by
+/// path. Pushes one `(light, end)` per start to `ends`: the light an `Emit` path left
+/// ([`NO_LIGHT`] for a `Resume` or a path without rays) and the end offset of the path's
+/// rays in `out`. A path must not appear twice in `starts`.
+///
+/// Why breadth first: a round first finds the closest hits of all its rays, then shades
+/// them. The hits' surface data (vertex indices, normals, materials) are independent
+/// loads from one hit to the next, so their cache misses are started ahead of time and
+/// overlap, instead of stalling each path's chain of dependent steps in turn.
+pub fn trace_batch_into(
+    scene: &PreparedScene,
+    settings: &PhotonSettings,
+    starts: &[PathStart],
+    ends: &mut Vec<(u32, u32)>,
+    out: &mut Vec<StoredRay>,
+) {
+    let n = starts.len();
+    let limit = max_rays(settings);
+    let mut lights = vec![NO_LIGHT; n];
+    let mut flight = Vec::with_capacity(n);
+    for (slot, start) in starts.iter().enumerate() {
+        let (index, bounce, first) = match start {
+            &PathStart::Emit(index) => {
+                let Some((light, first)) = emitted(scene, settings, index) else {
+                    continue;
+                };
+                lights[slot] = light;
+                (index, 0, first)
+            }
+            PathStart::Resume {
+                index,
+                from_bounce,
+                prefix,
+            } => {
+                let Some(first) = resumed(scene, settings, *index, *from_bounce, prefix) else {
+                    continue;
+                };
+                (*index, *from_bounce, first)
+            }
+        };
+        flight.push(InFlight {
+            slot: slot as u32,
+            index,
+            bounce,
+            ray: first,
+        });
+    }
+    // Rays in the order they were traced (round by round) with their slots, counted per
+    // slot.
+    let mut traced: Vec<(u32, StoredRay)> = Vec::with_capacity(n * 4);
+    let mut counts = vec![0u32; n];
+    let mut hits = Vec::with_capacity(flight.len());
+    let mut surfaces = Vec::with_capacity(flight.len());
+    while !flight.is_empty() {
+        hits.clear();
+        hits.extend(
+            flight
+                .iter()
+                .map(|f| scene.accel.intersect(&Ray::new(f.ray.origin, f.ray.dir))),
+        );
+        // The surfaces where paths go on, in a loop of its own: one hit's loads do not
+        // wait for another's.
+        // Each hit's loads are started ahead of time, in two steps because the vertex
+        // data's addresses come from the triangle's indices.
+        surfaces.clear();
+        let ahead = |k: usize| hits.get(k).copied().flatten();
+        for (k, (f, hit)) in flight.iter().zip(&hits).enumerate() {
+            if let Some(h) = ahead(k + 2 * PREFETCH_DISTANCE) {
+                scene.scene.prefetch_triangle(h.instance, h.triangle);
+            }
+            if let Some(h) = ahead(k + PREFETCH_DISTANCE) {
+                scene.scene.prefetch_vertices(h.instance, h.triangle);
+            }
+            surfaces.push(
+                hit.filter(|_| f.bounce + 1 < limit)
+                    .map(|h| scene.scene.interaction(h.instance, h.triangle, h.b1, h.b2)),
+            );
+        }
+        let mut kept = 0;
+        for k in 0..flight.len() {
+            let f = flight[k];
+            let (length, end_instance) = match &hits[k] {
+                Some(h) => (h.t, h.instance),
+                None => (f32::INFINITY, StoredRay::ESCAPED),
+            };
+            let stored = StoredRay {
+                origin: f.ray.origin,
+                dir: f.ray.dir,
+                length,
+                power: f.ray.power,
+                path: f.index,
+                end_instance,
+                bounce: f.bounce as u8,
+                flags: f.ray.flags,
+            };
+            traced.push((f.slot, stored));
+            counts[f.slot as usize] += 1;
+            let Some(si) = &surfaces[k] else {
+                continue;
+            };
+            if let Some(ray) = scatter(scene, settings, f.index, f.bounce + 1, &stored, si) {
+                flight[kept] = InFlight {
+                    bounce: f.bounce + 1,
+                    ray,
+                    ..f
+                };
+                kept += 1;
+            }
+        }
+        flight.truncate(kept);
+    }
+    // Counting sort by slot: rounds go in bounce order, so each path's rays stay in order.
+    let mut next = Vec::with_capacity(n);
+    let mut end = out.len();
+    for (light, count) in lights.iter().zip(&counts) {
+        next.push(end);
+        end += *count as usize;
+        ends.push((*light, end as u32));
+    }
+    let Some(&(_, filler)) = traced.first() else {
+        return;
+    };
+    out.resize(end, filler);
+    for (slot, r) in traced {
+        let at = &mut next[slot as usize];
+        out[*at] = r;
+        *at += 1;
+    }
 }
 
 /// Reshoots path `index` from bounce `from_bounce` on: `prefix_last_ray` is its stored ray
@@ -96,9 +305,9 @@ pub fn trace_path_into(
 ///
 /// The prefix ray is intersected again with the instance it ended on
 /// (`prefix_last_ray.end_instance`, an index into `scene`'s instances) to recover the
-/// surface there, so it must not be affected by whatever changed in the scene. Returns no rays when the prefix ray
-/// escaped (or no longer hits anything), when `from_bounce` is 0 (use [`trace_path`]) or
-/// when the path already has `max_depth` rays.
+/// surface there, so it must not be affected by whatever changed in the scene. Returns
+/// no rays when the prefix ray escaped (or no longer hits anything), when `from_bounce` is
+/// 0 (use [`trace_path`]) or when the path already has `max_depth` rays.
 #[must_use]
 pub fn retrace_from(
     scene: &PreparedScene,
@@ -128,24 +337,7 @@ pub fn retrace_from_into(
     prefix_last_ray: &StoredRay,
     out: &mut Vec<StoredRay>,
 ) {
-    debug_assert!(
-        from_bounce == 0
-            || from_bounce > MAX_RAYS_PER_PATH
-            || u32::from(prefix_last_ray.bounce) + 1 == from_bounce,
-        "prefix ray has bounce {} but the suffix starts at {from_bounce}",
-        prefix_last_ray.bounce
-    );
-    if from_bounce == 0 || from_bounce >= max_rays(settings) || !prefix_last_ray.length.is_finite()
-    {
-        return;
-    }
-    // The prefix ray still ends where it ended, on instance `end_instance`: that instance
-    // alone gives the same hit as the whole scene, for a fraction of the traversal.
-    let ray = Ray::new(prefix_last_ray.origin, prefix_last_ray.dir);
-    let Some((_, si)) = scene.intersect_instance(prefix_last_ray.end_instance, &ray) else {
-        return;
-    };
-    if let Some(next) = scatter(scene, settings, index, from_bounce, prefix_last_ray, &si) {
+    if let Some(next) = resumed(scene, settings, index, from_bounce, prefix_last_ray) {
         walk(scene, settings, index, from_bounce, next, out);
     }
 }

@@ -44,7 +44,7 @@ use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
 use super::scratch::{QueryScratch, QueryStats};
 use super::{Neighbor, RayMap};
-use crate::math::{Vec3, Vec4};
+use crate::math::{Vec3, Vec4, prefetch};
 use crate::paths::{PathStore, RayKey, StoredRay};
 
 /// The distance a kNN query ranks rays by (metres).
@@ -530,17 +530,8 @@ fn knn_score_as<const M: u8>(s: &Seg, q: &KnnQuery, extension: f32, reject: f32)
 /// the cache when the scan begins.
 #[inline(always)]
 fn prefetch_leaf(kind: &NodeKind) {
-    #[cfg(target_arch = "x86_64")]
     if let NodeKind::Leaf { refs, .. } = kind {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let p = refs.as_ptr().cast::<i8>();
-        // SAFETY: prefetching is a hint; it never faults, whatever the address.
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(128));
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(192));
-        }
+        prefetch(refs.as_ptr(), 4);
     }
 }
 

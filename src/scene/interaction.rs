@@ -1,4 +1,4 @@
-use crate::math::{Vec2, Vec3};
+use crate::math::{Vec2, Vec3, prefetch};
 use crate::scene::Scene;
 
 /// The local geometry at a ray–surface hit, in world space.
@@ -21,6 +21,52 @@ pub struct SurfaceInteraction {
 }
 
 impl Scene {
+    /// Starts loading what [`Scene::interaction`] first reads of `triangle` of
+    /// `instance`: its vertex indices and its material. Out-of-range indices are ignored.
+    #[inline]
+    pub fn prefetch_triangle(&self, instance: u32, triangle: u32) {
+        if let Some(mesh) = self.mesh_of(instance) {
+            let t = triangle as usize;
+            if t < mesh.triangles.len() {
+                prefetch(&raw const mesh.triangles[t], 1);
+                prefetch(&raw const mesh.triangle_materials[t], 1);
+            }
+        }
+    }
+
+    /// Starts loading the vertex data (positions, normals, texture coordinates) that
+    /// [`Scene::interaction`] reads for `triangle` of `instance`. Reads the triangle's
+    /// vertex indices, so it pays off after [`Scene::prefetch_triangle`] had time to
+    /// bring them in. Out-of-range indices are ignored.
+    #[inline]
+    pub fn prefetch_vertices(&self, instance: u32, triangle: u32) {
+        let Some(mesh) = self.mesh_of(instance) else {
+            return;
+        };
+        let Some(idx) = mesh.triangles.get(triangle as usize) else {
+            return;
+        };
+        for &i in idx {
+            let i = i as usize;
+            if i < mesh.positions.len() {
+                prefetch(&raw const mesh.positions[i], 1);
+            }
+            if let Some(n) = mesh.normals.as_ref().and_then(|n| n.get(i)) {
+                prefetch(n, 1);
+            }
+            if let Some(uv) = mesh.uvs.as_ref().and_then(|uv| uv.get(i)) {
+                prefetch(uv, 1);
+            }
+        }
+    }
+
+    /// The mesh of instance `instance`, if both exist.
+    #[inline]
+    fn mesh_of(&self, instance: u32) -> Option<&crate::scene::Mesh> {
+        let inst = self.instances.get(instance as usize)?;
+        self.meshes.get(inst.mesh as usize)
+    }
+
     /// The interaction at barycentrics (`b1`, `b2`) of `triangle` of `instance`.
     #[must_use]
     pub fn interaction(
