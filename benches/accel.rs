@@ -37,8 +37,14 @@ fn incoherent_rays(scene: &Scene) -> Vec<Ray> {
         .collect()
 }
 
+/// Closest hits of `rays`; every hit record is kept (`black_box`), so that the timing
+/// includes what a caller of a closest-hit query gets back (the triangle and barycentrics),
+/// not only whether something was hit.
 fn count_hits(accel: &SceneAccel, rays: &[Ray]) -> usize {
-    rays.iter().filter(|r| accel.intersect(r).is_some()).count()
+    rays.iter()
+        .filter_map(|r| accel.intersect(r))
+        .map(black_box)
+        .count()
 }
 
 fn bench_accel(c: &mut Criterion) {

@@ -59,12 +59,15 @@ fn random_rays(scene: &PreparedScene, n: usize) -> Vec<Ray> {
         .collect()
 }
 
-/// Closest hits of `rays` in parallel; returns the number of hits.
+/// Closest hits of `rays` in parallel; returns the number of hits. Every hit record is
+/// kept (`black_box`): a closest-hit query returns the triangle and barycentrics, and a
+/// benchmark that only asks whether something was hit lets the compiler skip part of it.
 fn raw(scene: &PreparedScene, rays: &[Ray]) -> usize {
     rays.par_chunks(1024)
         .map(|c| {
             c.iter()
-                .filter(|r| scene.accel.intersect(r).is_some())
+                .filter_map(|r| scene.accel.intersect(r))
+                .map(black_box)
                 .count()
         })
         .sum()

@@ -75,11 +75,15 @@ impl PathStore {
     /// overwritten to match.
     pub fn push_path(&mut self, light: u32, rays: impl IntoIterator<Item = StoredRay>) -> u32 {
         let index = self.paths.len() as u32;
-        self.paths.push(PhotonPath {
-            light,
-            rays: Vec::new(),
-        });
-        self.append_rays(index, rays);
+        let rays = rays.into_iter();
+        // The key list is sized once, and no list of new keys is built to be dropped.
+        let mut keys = Vec::with_capacity(rays.size_hint().0);
+        for (bounce, mut r) in rays.enumerate() {
+            r.path = index;
+            r.bounce = bounce as u8;
+            keys.push(self.rays.insert(r));
+        }
+        self.paths.push(PhotonPath { light, rays: keys });
         index
     }
 
