@@ -221,7 +221,6 @@ pub fn trace_batch_into(
     let mut traced: Vec<(u32, StoredRay)> = Vec::with_capacity(n * 4);
     let mut counts = vec![0u32; n];
     let mut hits = Vec::with_capacity(flight.len());
-    let mut surfaces = Vec::with_capacity(flight.len());
     while !flight.is_empty() {
         hits.clear();
         hits.extend(
@@ -229,28 +228,20 @@ pub fn trace_batch_into(
                 .iter()
                 .map(|f| scene.accel.intersect(&Ray::new(f.ray.origin, f.ray.dir))),
         );
-        // The surfaces where paths go on, in a loop of its own: one hit's loads do not
-        // wait for another's.
-        // Each hit's loads are started ahead of time, in two steps because the vertex
-        // data's addresses come from the triangle's indices.
-        surfaces.clear();
+        // Each hit's surface loads are started ahead of time, in two steps because the
+        // vertex data's addresses come from the triangle's indices.
         let ahead = |k: usize| hits.get(k).copied().flatten();
-        for (k, (f, hit)) in flight.iter().zip(&hits).enumerate() {
+        let mut kept = 0;
+        for k in 0..flight.len() {
             if let Some(h) = ahead(k + 2 * PREFETCH_DISTANCE) {
                 scene.scene.prefetch_triangle(h.instance, h.triangle);
             }
             if let Some(h) = ahead(k + PREFETCH_DISTANCE) {
                 scene.scene.prefetch_vertices(h.instance, h.triangle);
             }
-            surfaces.push(
-                hit.filter(|_| f.bounce + 1 < limit)
-                    .map(|h| scene.scene.interaction(h.instance, h.triangle, h.b1, h.b2)),
-            );
-        }
-        let mut kept = 0;
-        for k in 0..flight.len() {
             let f = flight[k];
-            let (length, end_instance) = match &hits[k] {
+            let hit = hits[k];
+            let (length, end_instance) = match &hit {
                 Some(h) => (h.t, h.instance),
                 None => (f32::INFINITY, StoredRay::ESCAPED),
             };
@@ -266,10 +257,11 @@ pub fn trace_batch_into(
             };
             traced.push((f.slot, stored));
             counts[f.slot as usize] += 1;
-            let Some(si) = &surfaces[k] else {
+            let Some(h) = hit.filter(|_| f.bounce + 1 < limit) else {
                 continue;
             };
-            if let Some(ray) = scatter(scene, settings, f.index, f.bounce + 1, &stored, si) {
+            let si = scene.scene.interaction(h.instance, h.triangle, h.b1, h.b2);
+            if let Some(ray) = scatter(scene, settings, f.index, f.bounce + 1, &stored, &si) {
                 flight[kept] = InFlight {
                     bounce: f.bounce + 1,
                     ray,
