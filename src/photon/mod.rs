@@ -62,8 +62,11 @@ impl Default for PhotonSettings {
 
 /// Paths traced per rayon task, breadth first (see [`trace_paths_into`]).
 pub const TRACE_CHUNK: u32 = 256;
-/// Chunks traced before their rays are moved into the store (bounds peak memory).
-const CHUNKS_PER_BATCH: u32 = 64;
+/// Chunks traced before their rays are moved into the store (bounds peak memory). Small,
+/// because the store's appends run on one thread beside the next batch's tracing, and the
+/// last batch's appends overlap nothing: with 64 chunks, 20,000 paths on 2 threads went at
+/// 344k–474k paths/s against 493k–500k with 16 (interleaved runs of the photon bench).
+const CHUNKS_PER_BATCH: u32 = 16;
 
 /// The traced paths of one chunk: (light, end offset into the rays) per path, and the
 /// rays of all its paths back to back.
