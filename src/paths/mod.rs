@@ -8,7 +8,7 @@
 mod store;
 mod stored_ray;
 
-pub use store::{PathStore, PhotonPath, StoreDifference};
+pub use store::{PathKeys, PathStore, PhotonPath, StoreDifference};
 pub use stored_ray::{RayFlags, StoredRay};
 
 slotmap::new_key_type! {

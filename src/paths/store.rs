@@ -8,8 +8,13 @@ pub struct PhotonPath {
     /// Index of the light the path was emitted from (into the scene's light set).
     pub light: u32,
     /// Keys of the path's rays; `rays[b]` has bounce index `b`.
-    pub rays: Vec<RayKey>,
+    pub rays: PathKeys,
 }
+
+/// The ray keys of one path, in bounce order. Most photon paths have a few rays (3.85 on
+/// average in the large room), so the first four are held inline: a store of N paths then
+/// needs no N separate allocations.
+pub type PathKeys = smallvec::SmallVec<[RayKey; 4]>;
 
 /// Every photon path of a scene, stored as rays in a slotmap.
 ///
@@ -77,7 +82,7 @@ impl PathStore {
         let index = self.paths.len() as u32;
         let rays = rays.into_iter();
         // The key list is sized once, and no list of new keys is built to be dropped.
-        let mut keys = Vec::with_capacity(rays.size_hint().0);
+        let mut keys = PathKeys::with_capacity(rays.size_hint().0);
         for (bounce, mut r) in rays.enumerate() {
             r.path = index;
             r.bounce = bounce as u8;
