@@ -8,14 +8,14 @@
 //!   isolates the cost of the walk: surface interaction, BSDF sampling, storing). Path
 //!   order is the most cache-friendly order for these rays (each starts where the one
 //!   before ended); the summary also replays them in the tracer's own order (breadth first
-//!   per chunk of paths, see `trace_paths_into`).
+//!   per chunk of paths, see `trace_batch_into`).
 //!
 //!
 //! `suffix_retrace` times what an incremental update does per reshot path: recovering the
 //! surface the kept ray ended on (through the whole scene, or through the instance the
 //! ray records — what [`retrace_from`] does) and the whole suffix retrace, path by path
-//! or breadth first in one batch (what reshooting does), for the first ray of every 7th
-//! path (one thread).
+//! or breadth first in one batch (reshooting traces its suffixes breadth first too, in
+//! batches of 128), for the first ray of every 7th path (one thread).
 //!
 //! `cargo bench --bench photon_trace -- --warm-up-time 1 --measurement-time 3`
 
@@ -209,7 +209,8 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             one.install(|| {
                 kept.iter()
-                    .filter(|(_, r)| scene.intersect(&Ray::new(r.origin, r.dir)).is_some())
+                    .filter_map(|(_, r)| scene.intersect(&Ray::new(r.origin, r.dir)))
+                    .map(black_box)
                     .count()
             })
         });
@@ -218,11 +219,10 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             one.install(|| {
                 kept.iter()
-                    .filter(|(_, r)| {
-                        scene
-                            .intersect_instance(r.end_instance, &Ray::new(r.origin, r.dir))
-                            .is_some()
+                    .filter_map(|(_, r)| {
+                        scene.intersect_instance(r.end_instance, &Ray::new(r.origin, r.dir))
                     })
+                    .map(black_box)
                     .count()
             })
         });

@@ -10,7 +10,7 @@ use raymap::load::{LoadOptions, load_scene};
 use raymap::paths::{PathStore, RayFlags, StoredRay};
 use raymap::photon::{
     PathStart, PhotonSettings, PhotonStats, emit_photon, retrace_from, trace_batch_into,
-    trace_path, trace_path_into, trace_paths_into, trace_photons, trace_photons_with_stats,
+    trace_path, trace_path_into, trace_photons, trace_photons_with_stats, trace_range_into,
 };
 use raymap::render::PreparedScene;
 use raymap::scene::{Instance, Light, Material, Mesh, Scene};
@@ -741,13 +741,13 @@ fn store_does_not_depend_on_the_thread_count() {
 fn breadth_first_batches_equal_path_by_path_tracing() {
     // `trace_photons` traces chunks of paths breadth first; every path must come out as
     // tracing it alone gives, in place, with its light and end offset.
-    for (name, max_depth) in [
-        ("cornell-glass.gltf", 12),
-        ("large-room.glb", 12),
-        ("large-room.glb", 1),
-        ("large-room.glb", 0),
+    let (glass, room) = (load("cornell-glass.gltf"), load("large-room.glb"));
+    for (name, scene, max_depth) in [
+        ("cornell-glass.gltf", &glass, 12),
+        ("large-room.glb", &room, 12),
+        ("large-room.glb", &room, 1),
+        ("large-room.glb", &room, 0),
     ] {
-        let scene = load(name);
         let settings = PhotonSettings {
             photons: 5000,
             seed: 9,
@@ -756,16 +756,16 @@ fn breadth_first_batches_equal_path_by_path_tracing() {
         };
         for range in [0..1, 0..256, 1000..1333, 4990..5000] {
             // Something already in `out`: offsets are absolute, earlier rays untouched.
-            let (_, before) = trace_path(&scene, &settings, 4321);
+            let (_, before) = trace_path(scene, &settings, 4321);
             let mut out = before.clone();
             let mut ends = Vec::new();
-            trace_paths_into(&scene, &settings, range.clone(), &mut ends, &mut out);
+            trace_range_into(scene, &settings, range.clone(), &mut ends, &mut out);
             assert_eq!(ends.len(), range.len());
             let mut want = before.clone();
             let mut want_ends = Vec::new();
             for i in range.clone() {
-                let light = trace_path_into(&scene, &settings, i, &mut want);
-                want_ends.push((light, want.len() as u32));
+                let light = trace_path_into(scene, &settings, i, &mut want);
+                want_ends.push((light, want.len()));
             }
             assert_eq!(ends, want_ends, "{name} depth {max_depth} paths {range:?}");
             let bits = |r: &[StoredRay]| r.iter().map(StoredRay::to_bits).collect::<Vec<_>>();
@@ -792,12 +792,12 @@ fn resumed_batches_equal_suffix_retracing() {
     let mut want_ends = Vec::new();
     for i in (0..3000).step_by(5) {
         let (light, rays) = trace_path(&scene, &settings, i);
-        // Cut every path somewhere (bounce 0: traced anew), past the end too.
+        // Cut every path somewhere (bounce 0: traced anew), after its last ray too.
         let cut = (i as usize / 5) % (rays.len() + 2);
         if cut == 0 {
             starts.push(PathStart::Emit(i));
             want.extend_from_slice(&rays);
-            want_ends.push((light, want.len() as u32));
+            want_ends.push((light, want.len()));
         } else {
             let prefix = rays[(cut - 1).min(rays.len() - 1)];
             let from_bounce = u32::from(prefix.bounce) + 1;
@@ -807,7 +807,7 @@ fn resumed_batches_equal_suffix_retracing() {
                 prefix,
             });
             want.extend(retrace_from(&scene, &settings, i, from_bounce, &prefix));
-            want_ends.push((raymap::photon::NO_LIGHT, want.len() as u32));
+            want_ends.push((raymap::photon::NO_LIGHT, want.len()));
         }
     }
     let (mut ends, mut out) = (Vec::new(), Vec::new());

@@ -35,10 +35,10 @@ struct Job {
     prefix: Option<StoredRay>,
 }
 
-/// What one task traced: per job, the light when the whole path was traced and the end of
-/// its rays in `rays`.
+/// What one task traced: per job, the light it left (meaningful when the whole path was
+/// traced) and the end of its rays in `rays`.
 struct Traced {
-    ends: Vec<(Option<u32>, usize)>,
+    ends: Vec<(u32, usize)>,
     rays: Vec<StoredRay>,
 }
 
@@ -109,15 +109,6 @@ pub fn reshoot(
                 let mut ends = Vec::with_capacity(task.len());
                 let mut rays = Vec::with_capacity(task.len() * 4);
                 trace_batch_into(scene, settings, &starts, &mut ends, &mut rays);
-                let ends = ends
-                    .iter()
-                    .zip(task)
-                    .map(|(&(light, end), job)| {
-                        // A resumed path keeps its light; a path traced anew sets it.
-                        let light = job.prefix.is_none().then_some(light);
-                        (light, end as usize)
-                    })
-                    .collect();
                 Traced { ends, rays }
             })
             .collect()
@@ -127,12 +118,13 @@ pub fn reshoot(
         for task in traced {
             let mut start = 0;
             for (light, end) in task.ends {
-                let path = jobs[job_index].path;
+                let job = &jobs[job_index];
                 job_index += 1;
-                if let Some(light) = light {
-                    store.set_light(path, light);
+                // A resumed path keeps its light; a path traced anew sets it.
+                if job.prefix.is_none() {
+                    store.set_light(job.path, light);
                 }
-                store.append_rays_into(path, task.rays[start..end].iter().copied(), added);
+                store.append_rays_into(job.path, task.rays[start..end].iter().copied(), added);
                 start = end;
             }
         }

@@ -1,7 +1,8 @@
 //! A cache hint for loads the caller knows it will make soon.
 
-/// Starts loading the cache line holding `p` (and the `lines − 1` lines after it) into the
-/// nearest cache level. A hint only: it never faults, whatever the address, and does
+/// Starts loading the 64-byte cache line holding `p` (and the `lines − 1` lines after it)
+/// into the nearest cache level. A value that straddles two lines needs `lines = 2` to be
+/// fetched whole. A hint only: it never faults, whatever the address, and does
 /// nothing on targets without a prefetch instruction.
 #[inline(always)]
 pub fn prefetch<T>(p: *const T, lines: usize) {

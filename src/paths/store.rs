@@ -12,8 +12,8 @@ pub struct PhotonPath {
 }
 
 /// The ray keys of one path, in bounce order. Most photon paths have a few rays (3.85 on
-/// average in the large room), so the first four are held inline: a store of N paths then
-/// needs no N separate allocations.
+/// average in the large room), so up to four keys are held inline: such a path needs no
+/// allocation of its own.
 pub type PathKeys = smallvec::SmallVec<[RayKey; 4]>;
 
 /// Every photon path of a scene, stored as rays in a slotmap.

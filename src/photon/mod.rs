@@ -8,8 +8,10 @@
 //! - [`trace_path`] follows one path (BSDF sampling in [`TransportMode::Importance`],
 //!   Russian roulette) and returns its rays; [`retrace_from`] reshoots a suffix and gives
 //!   exactly the rays a full retrace would (see [`trace`] for the random-stream design).
-//! - [`trace_photons`] traces paths `0..N` in parallel and stores them in index order, so
-//!   the store does not depend on the number of threads.
+//! - [`trace_photons`] traces paths `0..N` in parallel, each rayon task a chunk of
+//!   [`TRACE_CHUNK`] paths breadth first ([`trace_batch_into`], the same rays as
+//!   [`trace_path`] gives path by path), and stores them in index order, so the store
+//!   does not depend on the number of threads.
 //!
 //! [`TransportMode::Importance`]: crate::render::TransportMode::Importance
 
@@ -26,8 +28,8 @@ use crate::render::PreparedScene;
 
 pub use emit::{Emission, emit_photon};
 pub use trace::{
-    MAX_RAYS_PER_PATH, NO_LIGHT, PathStart, retrace_from, retrace_from_into, trace_batch_into,
-    trace_path, trace_path_into, trace_paths_into,
+    MAX_RAYS_PER_PATH, NO_LIGHT, PathStart, retrace_from, trace_batch_into, trace_path,
+    trace_path_into, trace_range_into,
 };
 
 /// The most photon paths an [`crate::engine::Engine`] (and the command line) accepts: each
@@ -60,17 +62,17 @@ impl Default for PhotonSettings {
     }
 }
 
-/// Paths traced per rayon task, breadth first (see [`trace_paths_into`]).
+/// Paths traced per rayon task, breadth first (see [`trace_batch_into`]).
 pub const TRACE_CHUNK: u32 = 256;
 /// Chunks traced before their rays are moved into the store (bounds peak memory). Small,
 /// because the store's appends run on one thread beside the next batch's tracing, and the
-/// last batch's appends overlap nothing: with 64 chunks, 20,000 paths on 2 threads went at
-/// 344k–474k paths/s against 493k–500k with 16 (interleaved runs of the photon bench).
+/// last batch's appends overlap nothing (docs/benchmarks.md, photon tracing, compares 16
+/// with 64).
 const CHUNKS_PER_BATCH: u32 = 16;
 
 /// The traced paths of one chunk: (light, end offset into the rays) per path, and the
 /// rays of all its paths back to back.
-type Chunk = (Vec<(u32, u32)>, Vec<StoredRay>);
+type Chunk = (Vec<(u32, usize)>, Vec<StoredRay>);
 
 /// Traces paths `0..settings.photons` in parallel (rayon, current pool) into a new store.
 /// Path `i` of the store is path index `i`; its light is [`NO_LIGHT`] (and it has no rays)
@@ -93,7 +95,7 @@ pub fn trace_photons(scene: &PreparedScene, settings: &PhotonSettings) -> PathSt
                 let (first, last) = (c * TRACE_CHUNK, ((c + 1) * TRACE_CHUNK).min(n));
                 let mut ends = Vec::with_capacity((last - first) as usize);
                 let mut rays = Vec::with_capacity((last - first) as usize * 4);
-                trace_paths_into(scene, settings, first..last, &mut ends, &mut rays);
+                trace_range_into(scene, settings, first..last, &mut ends, &mut rays);
                 (ends, rays)
             })
             .collect()
@@ -102,8 +104,8 @@ pub fn trace_photons(scene: &PreparedScene, settings: &PhotonSettings) -> PathSt
         for (ends, rays) in traced {
             let mut start = 0;
             for (light, end) in ends {
-                store.push_path(light, rays[start..end as usize].iter().copied());
-                start = end as usize;
+                store.push_path(light, rays[start..end].iter().copied());
+                start = end;
             }
         }
     };

@@ -1,4 +1,12 @@
-//! The random walk of one photon path, and reshooting a path's suffix.
+//! The random walk of photon paths, and reshooting a path's suffix.
+//!
+//! ## Path by path and breadth first
+//! [`trace_path`] and [`retrace_from`] follow one path at a time: they are the reference.
+//! [`trace_batch_into`] (which [`super::trace_photons`] and reshooting use) traces many
+//! paths breadth first, one bounce of each path in flight per round, so that the cache
+//! misses of different paths' surfaces overlap. It must give, and is tested to give,
+//! the reference's rays bit for bit: only the order of the work differs. Both record a
+//! traced ray with [`record`] and scatter with [`scatter`].
 //!
 //! ## Random streams
 //! Bounce `b` of path `i` draws only from `CounterRng::new(Domain::Photon, seed, i, b)`:
@@ -25,6 +33,7 @@
 //! For grey albedo ρ this keeps the photon's power constant (`q = ρ`). The estimator
 //! stays unbiased per channel: `E[power] = q · Φ_new / q = Φ_new`.
 
+use crate::accel::Hit;
 use crate::color::Rgb;
 use crate::math::{Ray, Vec3, offset_origin};
 use crate::paths::{RayFlags, StoredRay};
@@ -123,7 +132,7 @@ fn resumed(
     scatter(scene, settings, index, from_bounce, prefix, &si)
 }
 
-/// How many hits ahead [`trace_paths_into`] starts loading a hit's vertex data (and twice
+/// How many hits ahead [`trace_batch_into`] starts loading a hit's vertex data (and twice
 /// as far ahead its triangle's indices).
 const PREFETCH_DISTANCE: usize = 4;
 
@@ -133,7 +142,8 @@ pub enum PathStart {
     /// Path `index` from its light: what [`trace_path_into`] traces.
     Emit(u32),
     /// Path `index` from bounce `from_bounce` on, continuing from its kept ray `prefix`
-    /// (bounce `from_bounce − 1`): what [`retrace_from_into`] traces.
+    /// (bounce `from_bounce − 1`): what [`retrace_from`] traces. No rays when
+    /// `from_bounce` is 0 or at least `max_depth`, or when the prefix escaped.
     Resume {
         /// Path index.
         index: u32,
@@ -156,11 +166,11 @@ struct InFlight {
 
 /// Traces the paths `paths` (consecutive indices) from their lights, as
 /// [`trace_batch_into`] with one [`PathStart::Emit`] per path.
-pub fn trace_paths_into(
+pub fn trace_range_into(
     scene: &PreparedScene,
     settings: &PhotonSettings,
     paths: std::ops::Range<u32>,
-    ends: &mut Vec<(u32, u32)>,
+    ends: &mut Vec<(u32, usize)>,
     out: &mut Vec<StoredRay>,
 ) {
     let starts: Vec<PathStart> = paths.map(PathStart::Emit).collect();
@@ -169,10 +179,10 @@ pub fn trace_paths_into(
 
 /// Traces the paths of `starts` breadth first, one bounce of every path in flight at a
 /// time, and appends their rays to `out` in the order of `starts`, each path's rays in
-/// bounce order: exactly what [`trace_path_into`] and [`retrace_from_into`] give path by
-/// path. Pushes one `(light, end)` per start to `ends`: the light an `Emit` path left
+/// bounce order: exactly what [`trace_path_into`] and [`retrace_from`] give path by path.
+/// Pushes one `(light, end)` per start to `ends`: the light an `Emit` path left
 /// ([`NO_LIGHT`] for a `Resume` or a path without rays) and the end offset of the path's
-/// rays in `out`. A path must not appear twice in `starts`.
+/// rays in `out`. A path listed twice is traced twice, the same way.
 ///
 /// Why breadth first: a round first finds the closest hits of all its rays, then shades
 /// them. The hits' surface data (vertex indices, normals, materials) are independent
@@ -182,7 +192,7 @@ pub fn trace_batch_into(
     scene: &PreparedScene,
     settings: &PhotonSettings,
     starts: &[PathStart],
-    ends: &mut Vec<(u32, u32)>,
+    ends: &mut Vec<(u32, usize)>,
     out: &mut Vec<StoredRay>,
 ) {
     let n = starts.len();
@@ -229,8 +239,19 @@ pub fn trace_batch_into(
                 .map(|f| scene.accel.intersect(&Ray::new(f.ray.origin, f.ray.dir))),
         );
         // Each hit's surface loads are started ahead of time, in two steps because the
-        // vertex data's addresses come from the triangle's indices.
+        // vertex data's addresses come from the triangle's indices; the first hits of the
+        // round get theirs before the loop.
         let ahead = |k: usize| hits.get(k).copied().flatten();
+        for k in 0..2 * PREFETCH_DISTANCE {
+            if let Some(h) = ahead(k) {
+                scene.scene.prefetch_triangle(h.instance, h.triangle);
+            }
+        }
+        for k in 0..PREFETCH_DISTANCE {
+            if let Some(h) = ahead(k) {
+                scene.scene.prefetch_vertices(h.instance, h.triangle);
+            }
+        }
         let mut kept = 0;
         for k in 0..flight.len() {
             if let Some(h) = ahead(k + 2 * PREFETCH_DISTANCE) {
@@ -241,20 +262,7 @@ pub fn trace_batch_into(
             }
             let f = flight[k];
             let hit = hits[k];
-            let (length, end_instance) = match &hit {
-                Some(h) => (h.t, h.instance),
-                None => (f32::INFINITY, StoredRay::ESCAPED),
-            };
-            let stored = StoredRay {
-                origin: f.ray.origin,
-                dir: f.ray.dir,
-                length,
-                power: f.ray.power,
-                path: f.index,
-                end_instance,
-                bounce: f.bounce as u8,
-                flags: f.ray.flags,
-            };
+            let stored = record(&f.ray, f.index, f.bounce, hit.as_ref());
             traced.push((f.slot, stored));
             counts[f.slot as usize] += 1;
             let Some(h) = hit.filter(|_| f.bounce + 1 < limit) else {
@@ -278,7 +286,7 @@ pub fn trace_batch_into(
     for (light, count) in lights.iter().zip(&counts) {
         next.push(end);
         end += *count as usize;
-        ends.push((*light, end as u32));
+        ends.push((*light, end));
     }
     let Some(&(_, filler)) = traced.first() else {
         return;
@@ -309,29 +317,10 @@ pub fn retrace_from(
     prefix_last_ray: &StoredRay,
 ) -> Vec<StoredRay> {
     let mut out = Vec::new();
-    retrace_from_into(
-        scene,
-        settings,
-        index,
-        from_bounce,
-        prefix_last_ray,
-        &mut out,
-    );
-    out
-}
-
-/// As [`retrace_from`], appending the rays to `out` (which is not cleared).
-pub fn retrace_from_into(
-    scene: &PreparedScene,
-    settings: &PhotonSettings,
-    index: u32,
-    from_bounce: u32,
-    prefix_last_ray: &StoredRay,
-    out: &mut Vec<StoredRay>,
-) {
     if let Some(next) = resumed(scene, settings, index, from_bounce, prefix_last_ray) {
-        walk(scene, settings, index, from_bounce, next, out);
+        walk(scene, settings, index, from_bounce, next, &mut out);
     }
+    out
 }
 
 /// Traces `ray` as bounce `b` and continues the walk until it escapes, is absorbed, is
@@ -347,20 +336,7 @@ fn walk(
     let limit = max_rays(settings);
     loop {
         let hit = scene.intersect(&Ray::new(ray.origin, ray.dir));
-        let (length, end_instance) = match &hit {
-            Some((h, _)) => (h.t, h.instance),
-            None => (f32::INFINITY, StoredRay::ESCAPED),
-        };
-        let stored = StoredRay {
-            origin: ray.origin,
-            dir: ray.dir,
-            length,
-            power: ray.power,
-            path: index,
-            end_instance,
-            bounce: b as u8,
-            flags: ray.flags,
-        };
+        let stored = record(&ray, index, b, hit.as_ref().map(|(h, _)| h));
         out.push(stored);
         let Some((_, si)) = hit else {
             return;
@@ -373,6 +349,25 @@ fn walk(
             None => return,
         }
         b += 1;
+    }
+}
+
+/// The stored form of `ray`, traced as bounce `bounce` of path `index`, that hit `hit`
+/// (`None`: it escaped).
+fn record(ray: &Pending, index: u32, bounce: u32, hit: Option<&Hit>) -> StoredRay {
+    let (length, end_instance) = match hit {
+        Some(h) => (h.t, h.instance),
+        None => (f32::INFINITY, StoredRay::ESCAPED),
+    };
+    StoredRay {
+        origin: ray.origin,
+        dir: ray.dir,
+        length,
+        power: ray.power,
+        path: index,
+        end_instance,
+        bounce: bounce as u8,
+        flags: ray.flags,
     }
 }
 

@@ -27,9 +27,11 @@ impl Scene {
     pub fn prefetch_triangle(&self, instance: u32, triangle: u32) {
         if let Some(mesh) = self.mesh_of(instance) {
             let t = triangle as usize;
-            if t < mesh.triangles.len() {
-                prefetch(&raw const mesh.triangles[t], 1);
-                prefetch(&raw const mesh.triangle_materials[t], 1);
+            if let Some(idx) = mesh.triangles.get(t) {
+                prefetch(idx, 1);
+            }
+            if let Some(m) = mesh.triangle_materials.get(t) {
+                prefetch(m, 1);
             }
         }
     }
@@ -48,8 +50,8 @@ impl Scene {
         };
         for &i in idx {
             let i = i as usize;
-            if i < mesh.positions.len() {
-                prefetch(&raw const mesh.positions[i], 1);
+            if let Some(p) = mesh.positions.get(i) {
+                prefetch(p, 1);
             }
             if let Some(n) = mesh.normals.as_ref().and_then(|n| n.get(i)) {
                 prefetch(n, 1);
