@@ -80,15 +80,12 @@ impl PathStore {
     /// overwritten to match.
     pub fn push_path(&mut self, light: u32, rays: impl IntoIterator<Item = StoredRay>) -> u32 {
         let index = self.paths.len() as u32;
-        let rays = rays.into_iter();
-        // The key list is sized once, and no list of new keys is built to be dropped.
-        let mut keys = PathKeys::with_capacity(rays.size_hint().0);
-        for (bounce, mut r) in rays.enumerate() {
-            r.path = index;
-            r.bounce = bounce as u8;
-            keys.push(self.rays.insert(r));
-        }
-        self.paths.push(PhotonPath { light, rays: keys });
+        self.paths.push(PhotonPath {
+            light,
+            rays: PathKeys::new(),
+        });
+        // No list of new keys is built only to be dropped.
+        self.append_each(index, rays, |_| {});
         index
     }
 
@@ -136,13 +133,26 @@ impl PathStore {
         rays: impl IntoIterator<Item = StoredRay>,
         keys: &mut Vec<RayKey>,
     ) {
+        self.append_each(i, rays, |k| keys.push(k));
+    }
+
+    /// Appends `rays` to path `i`, numbering their bounces on from its last ray, and hands
+    /// each new key to `new_key`. The path's key list grows once, by the rays' size hint.
+    fn append_each(
+        &mut self,
+        i: u32,
+        rays: impl IntoIterator<Item = StoredRay>,
+        mut new_key: impl FnMut(RayKey),
+    ) {
+        let rays = rays.into_iter();
+        self.paths[i as usize].rays.reserve(rays.size_hint().0);
         for mut r in rays {
             let path = &mut self.paths[i as usize];
             r.path = i;
             r.bounce = path.rays.len() as u8;
             let k = self.rays.insert(r);
             self.paths[i as usize].rays.push(k);
-            keys.push(k);
+            new_key(k);
         }
     }
 
