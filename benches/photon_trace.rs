@@ -10,6 +10,8 @@
 //!   before ended); the summary also replays them in the tracer's own order (breadth first
 //!   per chunk of paths, see `trace_batch_into`).
 //!
+//! A photon run is timed until its store is returned; freeing the store afterwards is not
+//! timed (criterion's `iter_with_large_drop`).
 //!
 //! `suffix_retrace` times what an incremental update does per reshot path: recovering the
 //! surface the kept ray ended on (through the whole scene, or through the instance the
@@ -19,6 +21,7 @@
 //!
 //! `cargo bench --bench photon_trace -- --warm-up-time 1 --measurement-time 3`
 
+use std::any::Any;
 use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -83,15 +86,21 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 /// Rounds of the summary's interleaved timings.
 const SUMMARY_ROUNDS: usize = 7;
 
+/// What a timed run hands back, dropped after its timing stops.
+type Output = Box<dyn Any>;
+
 /// Best wall times of each of `runs` over [`SUMMARY_ROUNDS`] rounds, the runs taking turns
-/// within a round so that a slow spell of the machine hits them alike.
-fn interleaved_best<const N: usize>(runs: &mut [&mut dyn FnMut(); N]) -> [Duration; N] {
+/// within a round so that a slow spell of the machine hits them alike. A run's output is
+/// dropped outside its timing, as criterion's `iter_with_large_drop` does: freeing a
+/// store is not tracing it.
+fn interleaved_best<const N: usize>(runs: &mut [&mut dyn FnMut() -> Output; N]) -> [Duration; N] {
     let mut best = [Duration::MAX; N];
     for _ in 0..SUMMARY_ROUNDS {
         for (run, b) in runs.iter_mut().zip(&mut best) {
             let t = Instant::now();
-            run();
+            let output = black_box(run());
             *b = (*b).min(t.elapsed());
+            drop(output);
         }
     }
     best
@@ -134,18 +143,10 @@ fn bench(c: &mut Criterion) {
     for threads in THREADS {
         let p = pool(threads);
         let [photon, random_t, replay_t, trace_order_t] = interleaved_best(&mut [
-            &mut || {
-                black_box(p.install(|| trace_photons(&scene, &settings)));
-            },
-            &mut || {
-                black_box(p.install(|| raw(&scene, &random)));
-            },
-            &mut || {
-                black_box(p.install(|| raw(&scene, &replay)));
-            },
-            &mut || {
-                black_box(p.install(|| raw(&scene, &replay_trace_order)));
-            },
+            &mut || Box::new(p.install(|| trace_photons(&scene, &settings))),
+            &mut || Box::new(p.install(|| raw(&scene, &random))),
+            &mut || Box::new(p.install(|| raw(&scene, &replay))),
+            &mut || Box::new(p.install(|| raw(&scene, &replay_trace_order))),
         ]);
         let photon_rays = rays_per_run as f64 / photon.as_secs_f64();
         let rate = |rays: usize, t: Duration| rays as f64 / t.as_secs_f64();
@@ -174,7 +175,7 @@ fn bench(c: &mut Criterion) {
     for threads in THREADS {
         let p = pool(threads);
         paths.bench_with_input(BenchmarkId::from_parameter(threads), &threads, |b, _| {
-            b.iter(|| black_box(p.install(|| trace_photons(&scene, &settings))));
+            b.iter_with_large_drop(|| p.install(|| trace_photons(&scene, &settings)));
         });
     }
     paths.finish();
@@ -185,7 +186,7 @@ fn bench(c: &mut Criterion) {
     for threads in THREADS {
         let p = pool(threads);
         rays.bench_with_input(BenchmarkId::from_parameter(threads), &threads, |b, _| {
-            b.iter(|| black_box(p.install(|| trace_photons(&scene, &settings))));
+            b.iter_with_large_drop(|| p.install(|| trace_photons(&scene, &settings)));
         });
     }
     rays.finish();

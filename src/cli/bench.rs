@@ -450,6 +450,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 "accel_ms": st.accel_ms,
                 "search_ms": st.search_ms,
                 "candidates": st.candidates,
+                "affected_rays": st.affected_rays,
                 "search_fraction_of_full": st.search_ms / full_ms,
                 "exact_ms": st.exact_ms,
                 "retrace_ms": st.retrace_ms,

@@ -3,7 +3,10 @@
 //! The suffixes are traced in batches, in parallel, while the store (which is not shared
 //! between threads) takes the previous batch's rays: cutting overlaps the first batch and
 //! appending overlaps the next one. The store sees the same operations in the same order
-//! whatever the thread count, so its keys do not depend on it.
+//! whatever the thread count, so its keys do not depend on it. The slots it touches are
+//! loaded a few paths ahead: the rays about to be cut, and the freed slots the appends
+//! reuse (found otherwise through a chain of cache misses, see
+//! [`PathStore::prefetch_slot_at`]).
 
 use rayon::prelude::*;
 
@@ -14,6 +17,15 @@ use crate::render::PreparedScene;
 
 /// Paths traced by one parallel task.
 const PATHS_PER_TASK: usize = 128;
+
+/// Cut paths looked up per parallel task when the jobs are built.
+const JOBS_PER_TASK: usize = 1024;
+
+/// Jobs ahead whose rays the cut starts loading ([`PathStore::prefetch_ray`]), and rays
+/// ahead whose reused slots the appends do ([`PathStore::prefetch_slot_at`]).
+const CUT_PREFETCH_JOBS: usize = 8;
+/// See [`CUT_PREFETCH_JOBS`].
+const APPEND_PREFETCH_RAYS: usize = 24;
 
 /// Tasks per batch: the store appends one batch while the next is traced.
 const TASKS_PER_BATCH: usize = 32;
@@ -32,6 +44,8 @@ pub struct Reshot {
 struct Job {
     path: u32,
     cut: u32,
+    /// Rays the cut removes.
+    removed: u32,
     prefix: Option<StoredRay>,
 }
 
@@ -63,11 +77,13 @@ pub fn reshoot(
         debug_assert!(new.is_some(), "a kept ray ended on removed instance {e}");
         new.unwrap_or(StoredRay::ESCAPED)
     };
-    // Read every continuation ray before anything is cut; sizes for the outputs.
-    let mut removed_rays = 0;
-    let jobs: Vec<Job> = cuts
-        .iter()
-        .map(|(path, cut)| {
+    // Read every continuation ray before anything is cut, in parallel (each is a cache
+    // miss or two in a store of 100,000s of rays); sizes for the outputs.
+    let cut_list: Vec<(u32, u32)> = cuts.iter().collect();
+    let jobs: Vec<Job> = cut_list
+        .par_iter()
+        .with_min_len(JOBS_PER_TASK)
+        .map(|&(path, cut)| {
             let rays = &store.path(path).rays;
             let prefix = cut
                 .checked_sub(1)
@@ -80,10 +96,16 @@ pub fn reshoot(
             // No kept ray to continue from (cannot happen for cuts within a path): the
             // whole path is traced instead, which is exact too.
             let cut = if prefix.is_some() { cut } else { 0 };
-            removed_rays += rays.len().saturating_sub(cut as usize);
-            Job { path, cut, prefix }
+            let removed = rays.len().saturating_sub(cut as usize) as u32;
+            Job {
+                path,
+                cut,
+                removed,
+                prefix,
+            }
         })
         .collect();
+    let removed_rays: usize = jobs.iter().map(|j| j.removed as usize).sum();
     let mut out = Reshot {
         removed: Vec::with_capacity(removed_rays),
         added: Vec::with_capacity(removed_rays + removed_rays / 8),
@@ -114,7 +136,14 @@ pub fn reshoot(
             .collect()
     };
     let mut job_index = 0;
-    let mut append = |store: &mut PathStore, added: &mut Vec<RayKey>, traced: Vec<Traced>| {
+    // Where each removed ray was (in `out.removed`'s order): the appends reuse those slots,
+    // last freed first — the `n`-th ray appended goes where `removed[len − 1 − n]` was (the
+    // store does nothing else in between) — and load them ahead.
+    let mut freed_at: Vec<usize> = Vec::with_capacity(removed_rays);
+    let mut append = |store: &mut PathStore,
+                      added: &mut Vec<RayKey>,
+                      freed_at: &[usize],
+                      traced: Vec<Traced>| {
         for task in traced {
             let mut start = 0;
             for (light, end) in task.ends {
@@ -123,6 +152,12 @@ pub fn reshoot(
                 // A resumed path keeps its light; a path traced anew sets it.
                 if job.prefix.is_none() {
                     store.set_light(job.path, light);
+                }
+                let ahead = added.len() + APPEND_PREFETCH_RAYS;
+                for n in ahead..ahead + (end - start) {
+                    if let Some(i) = freed_at.len().checked_sub(n + 1) {
+                        PathStore::prefetch_slot_at(freed_at[i]);
+                    }
                 }
                 store.append_rays_into(job.path, task.rays[start..end].iter().copied(), added);
                 start = end;
@@ -136,7 +171,23 @@ pub fn reshoot(
     let (mut pending, ()) = rayon::join(
         || trace_batch(0),
         || {
-            for job in &jobs {
+            for (j, job) in jobs.iter().enumerate() {
+                if let Some(ahead) = jobs.get(j + CUT_PREFETCH_JOBS) {
+                    for &k in store
+                        .path(ahead.path)
+                        .rays
+                        .get(ahead.cut as usize..)
+                        .unwrap_or_default()
+                    {
+                        store.prefetch_ray(k);
+                    }
+                }
+                let cut_keys = store
+                    .path(job.path)
+                    .rays
+                    .get(job.cut as usize..)
+                    .unwrap_or_default();
+                freed_at.extend(cut_keys.iter().filter_map(|&k| store.slot_address(k)));
                 store.truncate_path_into(job.path, job.cut as usize, &mut out.removed);
             }
             if !renumber.is_empty() {
@@ -148,11 +199,11 @@ pub fn reshoot(
         let previous = std::mem::take(&mut pending);
         let (next, ()) = rayon::join(
             || trace_batch(b),
-            || append(store, &mut out.added, previous),
+            || append(store, &mut out.added, &freed_at, previous),
         );
         pending = next;
     }
-    append(store, &mut out.added, pending);
+    append(store, &mut out.added, &freed_at, pending);
     debug_assert_eq!(job_index, jobs.len());
     out
 }

@@ -1,5 +1,6 @@
 use slotmap::SlotMap;
 
+use crate::math::prefetch;
 use crate::paths::{RayKey, StoredRay};
 
 /// The rays of one photon path, in order from the light.
@@ -68,6 +69,36 @@ impl PathStore {
     #[must_use]
     pub fn ray(&self, key: RayKey) -> Option<&StoredRay> {
         self.rays.get(key)
+    }
+
+    /// Starts loading the slot of the live ray `key` into the cache (a hint for callers
+    /// that know which rays they will cut next; nothing happens for a removed key).
+    /// Contents are unchanged.
+    #[inline]
+    pub fn prefetch_ray(&self, key: RayKey) {
+        if let Some(r) = self.rays.get(key) {
+            Self::prefetch_slot_at(std::ptr::from_ref(r) as usize);
+        }
+    }
+
+    /// Where the live ray `key` is held, as an address for [`PathStore::prefetch_slot_at`] (`None`
+    /// for a removed key). After the ray is removed its slot is the one an insert reuses.
+    #[must_use]
+    pub fn slot_address(&self, key: RayKey) -> Option<usize> {
+        self.rays.get(key).map(|r| std::ptr::from_ref(r) as usize)
+    }
+
+    /// Starts loading the slot whose ray was at `address` ([`PathStore::slot_address`]) into
+    /// the cache: the ray's bytes and the slot version after them. Inserting into a freed
+    /// slot reads the link to the next free slot, kept where the ray was, and the version;
+    /// the slotmap reuses freed slots last freed first, each found through that link, so a
+    /// run of inserts is a chain of cache misses unless the slots were loaded ahead. A hint
+    /// only: a stale address costs nothing but the load.
+    #[inline]
+    pub fn prefetch_slot_at(address: usize) {
+        let p = address as *const u8;
+        prefetch(p, 1);
+        prefetch(p.wrapping_add(std::mem::size_of::<StoredRay>()), 1);
     }
 
     /// Every live ray with its key.

@@ -6,7 +6,7 @@
 //! paths breadth first, one bounce of each path in flight per round, so that the cache
 //! misses of different paths' surfaces overlap. It must give, and is tested to give,
 //! the reference's rays bit for bit: only the order of the work differs. Both record a
-//! traced ray with [`record`] and scatter with [`scatter`].
+//! traced ray with one `record` function and scatter with one `scatter` function.
 //!
 //! ## Random streams
 //! Bounce `b` of path `i` draws only from `CounterRng::new(Domain::Photon, seed, i, b)`:
