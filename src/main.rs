@@ -4,10 +4,12 @@
 //! Exit status: 0 on success, 1 when a file or path is the problem (an input missing or
 //! malformed, an output that cannot be written as named), 2 when the flags are (an
 //! unknown flag, a missing argument, a value out of range, flags that contradict each
-//! other or the scene).
+//! other or the scene), 141 when stdout was closed before everything was written (a pipe
+//! whose reader stopped early, as `| head` does; nothing is reported then).
 
 mod cli;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -24,8 +26,15 @@ fn main() -> ExitCode {
     };
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e)
+            if e.downcast_ref::<cli::StdoutError>()
+                .is_some_and(cli::StdoutError::is_broken_pipe) =>
+        {
+            ExitCode::from(141)
+        }
         Err(e) => {
-            eprintln!("raymap: error: {}", one_line(&e));
+            // Nowhere to report a failure to write this.
+            let _ = writeln!(std::io::stderr(), "raymap: error: {}", one_line(&e));
             ExitCode::from(if cli::is_usage_error(&e) { 2 } else { 1 })
         }
     }

@@ -534,6 +534,11 @@ fn file_errors_name_the_problem_and_the_file() {
             &["malformed animation file"],
         ),
         (
+            // serde_json would keep the second entry and drop the first one's track.
+            r#"{"fps": 24, "nodes": {"short_block": {"translation": {"keys": [{"time": 0, "value": [0, 0, 0]}]}}, "short_block": {}}}"#.into(),
+            &["malformed animation file", "\"short_block\" is given twice"],
+        ),
+        (
             translation_track(r#"{"time": 0, "value": [0, 0, 0], "out_tangent": [0, 0, 0]}"#),
             &["tangents are only used"],
         ),
@@ -658,4 +663,16 @@ fn file_tracks_drive_lights_and_the_camera() {
     // Zero tangents ease: halfway in time is halfway in value.
     a.apply(&mut s, 1.0);
     assert!((s.cameras[0].yfov - 0.6).abs() < 1e-6);
+}
+
+/// A UTF-8 byte-order mark before the JSON, as some editors write, is accepted.
+#[test]
+fn a_byte_order_mark_is_accepted() {
+    let scene = load(&bundled("cornell-box.gltf"));
+    let text = format!(
+        "\u{feff}{}",
+        translation_track(r#"{"time": 0, "value": [0, 0, 0]}"#)
+    );
+    let a = Animation::from_json(&text, Path::new("bom.json"), &scene).unwrap();
+    assert_eq!(a.track_count(), 1);
 }

@@ -538,6 +538,12 @@ fn compare_reports_metrics_and_rejects_size_mismatch() {
     assert!(v["aov"].is_null() && v["regions"]["edge"].is_null(), "{v}");
     let o = raymap(&["compare", b_str, b_str, "--aov", aov_str]);
     assert_user_error(&o, "aov.exr is 16x8");
+    // Nor the AOV found beside the reference.
+    let before = std::fs::read(&aov).unwrap();
+    let a_str = a.to_str().unwrap();
+    let o = raymap(&["compare", a_str, a_str, "--error-map", aov_str]);
+    assert_user_error(&o, "would overwrite the input");
+    assert_eq!(std::fs::read(&aov).unwrap(), before);
 }
 
 #[test]
@@ -719,4 +725,128 @@ fn radius_extension_is_checked() {
     ]);
     assert_usage_error(&o, "--extension radius");
     no_files_but(dir.path(), &[]);
+}
+
+/// Results that cannot be written to stdout are an exit status, not a panic: a reader that
+/// went away (`| head`) ends the run quietly with 141, a full disk is an error naming
+/// stdout.
+#[test]
+fn a_closed_or_full_stdout_is_not_a_panic() {
+    let scene = bundled("cornell-box.gltf");
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(env!("CARGO_BIN_EXE_raymap"))
+        .args(["info", &scene, "--json"])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(141), "{}", stderr(&o));
+    assert!(stderr(&o).is_empty(), "{}", stderr(&o));
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        eprintln!("skipping the full-disk case: no /dev/full");
+        return;
+    };
+    let o = Command::new(env!("CARGO_BIN_EXE_raymap"))
+        .args(["info", &scene])
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_user_error(&o, "writing to stdout");
+}
+
+/// `--stats` may not overwrite the scene, the animation or a frame, however the path is
+/// spelt; a run refused for a bad flag leaves no directory behind.
+#[test]
+fn animate_outputs_do_not_overwrite_inputs_and_failed_checks_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("box.gltf");
+    std::fs::copy(bundled("cornell-box.gltf"), &scene).unwrap();
+    let anim = dir.path().join("slide.json");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("animations/cornell-block-slide.json"),
+        &anim,
+    )
+    .unwrap();
+    let (scene_s, anim_s) = (scene.to_str().unwrap(), anim.to_str().unwrap());
+    let frames = dir.path().join("out/f_####.png");
+    let small = [
+        "--photons",
+        "500",
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "--spp",
+        "1",
+        "--quiet",
+    ];
+    let animate = |extra: &[&str]| {
+        let mut args = vec![
+            "animate",
+            scene_s,
+            "--animation",
+            anim_s,
+            "--frames",
+            "0..1",
+        ];
+        args.extend_from_slice(&small);
+        args.extend_from_slice(extra);
+        raymap(&args)
+    };
+    let before = (
+        std::fs::read(&scene).unwrap(),
+        std::fs::read(&anim).unwrap(),
+    );
+    let frames_s = frames.to_str().unwrap();
+    for input in [scene_s, anim_s] {
+        let o = animate(&["-o", frames_s, "--stats", input]);
+        assert_user_error(&o, "would overwrite the input");
+    }
+    assert_eq!(
+        (
+            std::fs::read(&scene).unwrap(),
+            std::fs::read(&anim).unwrap()
+        ),
+        before
+    );
+    // The frame spelt another way.
+    let frame0 = dir.path().join("out/../out/f_0000.png");
+    let o = animate(&["-o", frames_s, "--stats", frame0.to_str().unwrap()]);
+    assert_user_error(&o, "also the output of frame 0");
+    // Refused flags leave no frames directory.
+    let o = animate(&["-o", frames_s, "--camera", "5"]);
+    assert_usage_error(&o, "camera 5");
+    let missing = dir.path().join("nodir/s.json");
+    let o = animate(&["-o", frames_s, "--stats", missing.to_str().unwrap()]);
+    assert_user_error(&o, "does not exist");
+    no_files_but(dir.path(), &["box.gltf", "slide.json"]);
+    // Stats beside the frames, in the directory the run creates.
+    let stats = dir.path().join("out/stats.json");
+    let o = animate(&["-o", frames_s, "--stats", stats.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    no_files_but(&dir.path().join("out"), &["f_0000.png", "stats.json"]);
+}
+
+/// A file where an output's directory should be is named as such; an out-of-range glTF
+/// scene index is a usage error; a negative count names its flag.
+#[test]
+fn output_under_a_file_scene_index_and_negative_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("afile");
+    std::fs::write(&file, b"").unwrap();
+    let scene = bundled("cornell-box.gltf");
+    let o = raymap(&["render", &scene, "-o", file.join("x.png").to_str().unwrap()]);
+    assert_user_error(&o, "is not a directory");
+    let o = raymap(&["info", &scene, "--scene", "9"]);
+    assert_usage_error(&o, "scene 9 does not exist");
+    for (flag, value) in [
+        ("--photons", "-5"),
+        ("--width", "-32"),
+        ("--spp", "4294967295"),
+    ] {
+        let o = raymap(&["render", &scene, flag, value]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{flag} {value}: {}", stderr(&o));
+    }
+    no_files_but(dir.path(), &["afile"]);
 }

@@ -597,9 +597,9 @@ fn two_scenes_and_scene_option() {
     assert_eq!(s.info.scene_index, 0);
     assert_eq!(s.instances.len(), 1);
     assert_eq!(s.instances[0].name, "a");
-    // A scene that does not exist.
+    // A scene that does not exist: the caller's setting is the problem, not the file.
     let (e, m) = message(load_scene(&path, &LoadOptions { scene: Some(2) }));
-    assert!(matches!(e, Error::InvalidScene { .. }), "{m}");
+    assert!(matches!(e, Error::InvalidSetting(_)), "{m}");
     assert!(m.contains("scene 2") && m.contains("2 scenes"), "{m}");
 }
 

@@ -2,9 +2,12 @@
 //! serde_json, then resolved against a scene and validated.
 
 use std::collections::BTreeMap;
+use std::fmt;
+use std::marker::PhantomData;
 use std::path::Path;
 
 use serde::Deserialize;
+use serde::de::{Error as _, MapAccess, Visitor};
 
 use super::Animation;
 use super::curve::Curve;
@@ -29,14 +32,44 @@ struct AnimationFile {
     /// Length, seconds (default: the last key time).
     #[serde(default)]
     duration: Option<f64>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "unique_keys")]
     nodes: BTreeMap<String, NodeTracks>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "unique_keys")]
     lights: BTreeMap<String, LightTracks>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "unique_keys")]
     materials: BTreeMap<String, MaterialTracks>,
     #[serde(default)]
     camera: Option<CameraTracks>,
+}
+
+/// Deserializes a JSON object of named tracks, refusing a name given twice (serde_json
+/// would keep the last one and silently drop the first's tracks).
+fn unique_keys<'de, D, T>(d: D) -> std::result::Result<BTreeMap<String, T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    struct Named<T>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for Named<T> {
+        type Value = BTreeMap<String, T>;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str("an object of tracks by name")
+        }
+        fn visit_map<A: MapAccess<'de>>(
+            self,
+            mut map: A,
+        ) -> std::result::Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            while let Some((name, tracks)) = map.next_entry::<String, T>()? {
+                if out.contains_key(&name) {
+                    return Err(A::Error::custom(format!("{name:?} is given twice")));
+                }
+                out.insert(name, tracks);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Named(PhantomData))
 }
 
 #[derive(Deserialize)]
@@ -257,6 +290,8 @@ pub(crate) fn from_json(text: &str, path: &Path, scene: &Scene) -> Result<Animat
         path: path.to_path_buf(),
         what,
     };
+    // A byte-order mark, as some editors write, is not JSON.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let doc: AnimationFile =
         serde_json::from_str(text).map_err(|e| err(format!("malformed animation file: {e}")))?;
     // Check the frame rate and duration.

@@ -15,7 +15,7 @@ use raymap::scene::Camera;
 
 use super::frames::{
     Timeline, check_parent_dir, ensure_parent_dir, frame_path, frames_arg, has_frame_number,
-    pose_engine, write_text_atomically,
+    parent_dir, pose_engine, same_path, write_text_atomically,
 };
 use super::options::{Integrator, SharedOptions};
 use super::progress;
@@ -35,7 +35,7 @@ pub struct AnimateArgs {
     frames: Option<String>,
     /// Frames per second; overrides an animation file's `fps`, required for glTF
     /// animations (they have no frame rate).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     fps: Option<f32>,
     /// Output pattern: .exr (linear) or .png (tone-mapped); each run of `#` becomes the
     /// zero-padded frame number (required when more than one frame is rendered).
@@ -91,7 +91,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     // about is refused by the timeline in one line of its own.
     let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
     for w in &rest.info.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let frames = timeline.frames.clone();
     if !has_frame_number(&a.output) && frames.len() > 1 {
@@ -109,20 +109,8 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     }
     let outputs: Vec<(u32, PathBuf)> = frames.map(|f| (f, frame_path(&a.output, f))).collect();
     timeline.check_poses(&rest, outputs.iter().map(|(f, _)| *f))?;
-    // The frames' directory is created (frames/frame_####.png needs no mkdir first).
     if let Some((_, first)) = outputs.first() {
         check_output_format(first)?;
-        ensure_parent_dir(first)?;
-    }
-    for (_, path) in &outputs {
-        check_output_path(path)?;
-    }
-    if let Some(p) = &a.stats {
-        check_parent_dir(p)?;
-        if let Some((f, _)) = outputs.iter().find(|(_, o)| o == p) {
-            anyhow::bail!("--stats {} is also the output of frame {f}", p.display());
-        }
-        raymap::image::check_writable(p)?;
     }
     let height = s.image_height(
         rest.cameras
@@ -140,6 +128,39 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     };
     image.validate()?;
     rest.camera_or_default(s.camera, aspect)?;
+    let extension = s.extension(rest.bounds().diagonal())?;
+    if let Some(p) = &a.stats {
+        let mut inputs = std::iter::once(&a.scene_file).chain(a.animation.as_ref());
+        if let Some(input) = inputs.find(|i| same_path(i, p)) {
+            anyhow::bail!(
+                "--stats {} would overwrite the input {}",
+                p.display(),
+                input.display()
+            );
+        }
+        if let Some((f, _)) = outputs.iter().find(|(_, o)| same_path(o, p)) {
+            anyhow::bail!("--stats {} is also the output of frame {f}", p.display());
+        }
+        // The stats may go in the frames' directory, created below.
+        let in_frames_dir = outputs
+            .first()
+            .is_some_and(|(_, o)| same_path(parent_dir(o), parent_dir(p)));
+        if !in_frames_dir {
+            check_parent_dir(p)?;
+        }
+    }
+    // Every other check passed: the frames' directory is created (frames/frame_####.png
+    // needs no mkdir first).
+    if let Some((_, first)) = outputs.first() {
+        ensure_parent_dir(first)?;
+    }
+    for (_, path) in &outputs {
+        check_output_path(path)?;
+    }
+    if let Some(p) = &a.stats {
+        check_parent_dir(p)?;
+        raymap::image::check_writable(p)?;
+    }
     // A frame file that exists is skipped, so it must be one this run could have written:
     // a readable image of this size (anything else is not overwritten silently).
     if !a.force {
@@ -167,7 +188,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     let engine_settings = EngineSettings {
         photons: s.photon_settings(),
         ray_map: RayMapSettings {
-            extension: s.extension(rest.bounds().diagonal())?,
+            extension,
             ..RayMapSettings::DEFAULT
         },
         cross_check: false,
@@ -187,7 +208,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         let bar = progress::bar(outputs.len() as u64, "frames", s.quiet);
         let log = |line: String| match &bar {
             Some(b) => b.println(line),
-            None if !s.quiet => eprintln!("{line}"),
+            None if !s.quiet => errln!("{line}"),
             None => {}
         };
         let mut engine: Option<Engine> = None;
@@ -293,7 +314,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
 
     let rendered = records.iter().filter(|r| r["skipped"] == false).count();
     if !s.quiet && rendered < records.len() {
-        eprintln!(
+        errln!(
             "{} of {} frames existed and were skipped (--force renders them again)",
             records.len() - rendered,
             records.len()
@@ -320,7 +341,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         write_text_atomically(p, &text)?;
     }
     if a.json {
-        print!("{text}");
+        out!("{text}");
     }
     Ok(())
 }

@@ -50,7 +50,7 @@ pub struct UpdateArgs {
     frames: Option<String>,
     /// Frames per second; overrides an animation file's `fps`, required for glTF
     /// animations.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     fps: Option<f32>,
     #[command(flatten)]
     shared: SharedOptions,
@@ -76,7 +76,7 @@ pub struct QueriesArgs {
     /// Timed passes per structure after the first; the passes of the structures are
     /// interleaved (so load from other processes hits all alike) and the median is
     /// reported.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     repeat: u32,
     /// Print one JSON object on stdout.
     #[arg(long)]
@@ -192,9 +192,11 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
         let bounds = RayMap::root_box_for(prepared.scene.bounds(), extension);
         let (store, pstats) = trace_photons_with_stats(&prepared, &s.photon_settings());
         if !quiet {
-            eprintln!(
+            errln!(
                 "traced {} paths, {} rays in {:.0} ms",
-                pstats.paths, pstats.rays, pstats.trace_ms
+                pstats.paths,
+                pstats.rays,
+                pstats.trace_ms
             );
         }
         if k as u64 > pstats.rays {
@@ -326,7 +328,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
         if verify {
             report["verify"] = json!({ "checked": checked, "mismatches": mismatches });
             if mismatches > 0 {
-                eprintln!("{report:#}");
+                errln!("{report:#}");
                 anyhow::bail!("{mismatches} of {checked} ray-map answers differ from brute force");
             }
         }
@@ -334,16 +336,19 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     })??;
 
     if a.json {
-        println!("{report:#}");
+        outln!("{report:#}");
     } else {
         let st = &report["structures"];
-        println!(
+        outln!(
             "{} queries, k = {}, {} rays from {} photon paths",
-            report["queries"], report["k"], report["rays"], report["photons"]
+            report["queries"],
+            report["k"],
+            report["rays"],
+            report["photons"]
         );
         for name in ["raymap", "photonmap", "raycache"] {
             if let Some(e) = st.get(name) {
-                println!(
+                outln!(
                     "{name:<10} {:>10.0} queries/s  mean radius {:.4} m  build {:.1} ms",
                     e["queries_per_s"].as_f64().unwrap_or(0.0),
                     e["mean_radius"].as_f64().unwrap_or(f64::NAN),
@@ -352,7 +357,7 @@ fn queries(a: QueriesArgs) -> anyhow::Result<()> {
             }
         }
         if let Some(v) = report.get("verify") {
-            println!("verify: {v}");
+            outln!("verify: {v}");
         }
     }
     let _ = serde_json::to_string(&report).context("serialising the report")?;
@@ -495,9 +500,9 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
     })??;
 
     if a.json {
-        println!("{report:#}");
+        outln!("{report:#}");
     } else {
-        println!(
+        outln!(
             "{} paths, frames {}..{} (frame {} initialises in {:.0} ms)",
             report["photons"],
             report["first_frame"],
@@ -505,10 +510,10 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             report["first_frame"],
             report["init_ms"].as_f64().unwrap_or(f64::NAN)
         );
-        println!("frame  incremental_ms  full_ms  ratio  affected  search_ms  equal");
+        outln!("frame  incremental_ms  full_ms  ratio  affected  search_ms  equal");
         for f in report["frames"].as_array().into_iter().flatten() {
             let num = |k: &str| f[k].as_f64().unwrap_or(f64::NAN);
-            println!(
+            outln!(
                 "{:>5}  {:>14.1}  {:>7.1}  {:>5.2}  {:>7.1}%  {:>9.1}  {}",
                 f["frame"],
                 num("incremental_ms"),
@@ -519,7 +524,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 f["store_equal"]
             );
         }
-        println!(
+        outln!(
             "median full / incremental = {:.2}; median search = {:.1} % of a full retrace",
             report["median_ratio"].as_f64().unwrap_or(f64::NAN),
             100.0

@@ -3,6 +3,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
+use super::frames::same_path;
 use super::usage::usage_bail;
 
 /// Arguments of `raymap compare`.
@@ -17,29 +18,21 @@ pub struct CompareArgs {
     #[arg(long)]
     aov: Option<PathBuf>,
     /// Edge band radius in pixels (at most 64).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=64))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3, value_parser = clap::value_parser!(u32).range(0..=64))]
     band: u32,
     /// ε in the relative-MSE denominator (r² + ε).
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.01)]
     eps: f64,
     /// Also write a false-colour PNG of the signed relative luminance error (red: the
     /// candidate is brighter, blue: darker).
     #[arg(long)]
     error_map: Option<PathBuf>,
     /// Relative error shown at full intensity in the error map.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
     error_scale: f64,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
-}
-
-/// True when `a` and `b` name the same file (or the same path, when `b` does not exist).
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => a == b,
-    }
 }
 
 pub fn run(a: CompareArgs) -> anyhow::Result<()> {
@@ -54,8 +47,11 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     }
     if let Some(p) = &a.error_map {
         raymap::image::check_output_path(p)?;
-        let inputs = [Some(&a.candidate), Some(&a.reference), a.aov.as_ref()];
-        if let Some(input) = inputs.into_iter().flatten().find(|i| same_file(i, p)) {
+        // With no --aov, the AOV beside the reference is read if it is there.
+        let beside = raymap::image::aov_beside(&a.reference);
+        let aov = a.aov.as_ref().or(beside.is_file().then_some(&beside));
+        let inputs = [Some(&a.candidate), Some(&a.reference), aov];
+        if let Some(input) = inputs.into_iter().flatten().find(|i| same_path(i, p)) {
             anyhow::bail!(
                 "--error-map {} would overwrite the input {}",
                 p.display(),
@@ -78,40 +74,47 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}", p.display()))?;
     }
     if let Some(why) = &r.aov_skipped {
-        eprintln!("warning: {why}");
+        errln!("warning: {why}");
     }
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&r).context("serialising comparison")?
         );
         return Ok(());
     }
     let c = &r.comparison;
-    println!("candidate {}", a.candidate.display());
-    println!(
+    outln!("candidate {}", a.candidate.display());
+    outln!(
         "reference {} ({}x{})",
         a.reference.display(),
         c.width,
         c.height
     );
     if c.nonfinite_candidate_pixels > 0 {
-        println!(
+        outln!(
             "WARNING: {} candidate pixels non-finite (counted as 0)",
             c.nonfinite_candidate_pixels
         );
     }
     match &r.aov {
-        Some(p) => println!(
+        Some(p) => outln!(
             "edge band: within {} px of a geometric edge ({})",
             a.band,
             p.display()
         ),
-        None => println!("(no AOV file: edge-band metrics skipped)"),
+        None => outln!("(no AOV file: edge-band metrics skipped)"),
     }
-    println!(
+    outln!(
         "{:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}",
-        "region", "pixels", "rmse", "rel_mse", "rel_rmse", "lum_c", "lum_r", "lum_ratio"
+        "region",
+        "pixels",
+        "rmse",
+        "rel_mse",
+        "rel_rmse",
+        "lum_c",
+        "lum_r",
+        "lum_ratio"
     );
     let regions = [
         ("all", Some(&c.regions.all)),
@@ -122,7 +125,7 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     ];
     for (name, m) in regions {
         let Some(m) = m else { continue };
-        println!(
+        outln!(
             "{:<10} {:>7} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>9.4}",
             name,
             m.pixels,
@@ -135,9 +138,10 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(n) = &r.reference_noise {
-        println!(
+        outln!(
             "reference noise floor (estimated, whole image): rmse {:.5} rel_mse {:.5}",
-            n.rmse, n.rel_mse
+            n.rmse,
+            n.rel_mse
         );
     }
     Ok(())

@@ -1,7 +1,7 @@
 //! Frames of an animation for `animate` and `bench update`: the animation to play, its
 //! frame rate and range, output file patterns, and moving an engine to a frame's pose.
 
-use std::path::{Path, PathBuf};
+use std::path::{Component, Path, PathBuf};
 
 use anyhow::Context;
 
@@ -105,7 +105,7 @@ impl Timeline {
             }
         };
         for w in animation.warnings() {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
         let fps = match (fps, animation.frame_rate()) {
             (Some(f), _) | (None, Some(f)) => f,
@@ -296,6 +296,44 @@ pub fn write_text_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
     result
 }
 
+/// True when `a` and `b` name the same file, whether or not it exists yet: each is
+/// resolved through the directories that exist (symbolic links, `.` and `..`), else
+/// compared as an absolute path.
+pub fn same_path(a: &Path, b: &Path) -> bool {
+    resolved(a) == resolved(b)
+}
+
+/// The directory `path` is in (`.` for a bare file name).
+pub fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// `path` made absolute and canonical as far as it exists: its longest existing ancestor
+/// resolved (symbolic links, `.` and `..`), the rest of it joined lexically.
+fn resolved(path: &Path) -> PathBuf {
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let parts: Vec<Component<'_>> = abs.components().collect();
+    for split in (1..=parts.len()).rev() {
+        let head: PathBuf = parts[..split].iter().collect();
+        if let Ok(mut out) = head.canonicalize() {
+            for part in &parts[split..] {
+                match part {
+                    Component::ParentDir => {
+                        out.pop();
+                    }
+                    Component::Normal(name) => out.push(name),
+                    _ => {}
+                }
+            }
+            return out;
+        }
+    }
+    abs
+}
+
 /// Creates the directory `path` would be written in (and its parents) unless it exists;
 /// fails, naming it, when something else stands there or it cannot be created.
 pub fn ensure_parent_dir(path: &Path) -> anyhow::Result<()> {
@@ -321,6 +359,8 @@ pub fn check_parent_dir(path: &Path) -> anyhow::Result<()> {
     };
     if dir.is_dir() {
         Ok(())
+    } else if dir.exists() {
+        anyhow::bail!("{}: {} is not a directory", path.display(), dir.display())
     } else {
         anyhow::bail!(
             "{}: output directory {} does not exist",

@@ -11,7 +11,7 @@ pub struct InfoArgs {
     /// glTF scene (.gltf or .glb).
     scene_file: PathBuf,
     /// glTF scene index [default: the file's default scene].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     scene: Option<usize>,
     /// Print one JSON object on stdout.
     #[arg(long)]
@@ -26,48 +26,51 @@ pub fn run(a: InfoArgs) -> anyhow::Result<()> {
     if a.json {
         let mut value = serde_json::to_value(info).context("serialising info")?;
         value["camera_names"] = serde_json::json!(camera_names);
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&value).context("serialising info")?
         );
         return Ok(());
     }
-    println!("file            {}", info.file);
-    println!("scene           {} of {}", info.scene_index, info.scenes);
-    println!("nodes           {}", info.nodes);
-    println!("meshes          {}", info.meshes);
-    println!("mesh instances  {}", info.mesh_instances);
-    println!("triangles       {}", info.triangles);
-    println!(
+    outln!("file            {}", info.file);
+    outln!("scene           {} of {}", info.scene_index, info.scenes);
+    outln!("nodes           {}", info.nodes);
+    outln!("meshes          {}", info.meshes);
+    outln!("mesh instances  {}", info.mesh_instances);
+    outln!("triangles       {}", info.triangles);
+    outln!(
         "bounds (m)      {:?} .. {:?}",
-        info.bounds_min, info.bounds_max
+        info.bounds_min,
+        info.bounds_max
     );
-    println!("materials       {}", info.materials);
-    println!(
+    outln!("materials       {}", info.materials);
+    outln!(
         "lights          {} punctual, {} emissive triangles",
-        info.lights, info.emissive_triangles
+        info.lights,
+        info.emissive_triangles
     );
-    println!("cameras         {}", info.cameras);
+    outln!("cameras         {}", info.cameras);
     if !camera_names.is_empty() {
         let listed: Vec<String> = camera_names
             .iter()
             .enumerate()
             .map(|(i, n)| format!("{i} `{n}`"))
             .collect();
-        println!("--camera        {}", listed.join(", "));
+        outln!("--camera        {}", listed.join(", "));
     }
-    println!(
+    outln!(
         "animations      {} ({} channels)",
-        info.animations, info.channels
+        info.animations,
+        info.channels
     );
     if !info.animation_names.is_empty() {
-        println!("animation names {}", info.animation_names.join(", "));
+        outln!("animation names {}", info.animation_names.join(", "));
     }
     if let Some([t0, t1]) = info.animation_time_range {
-        println!("animation time  {t0} s .. {t1} s");
+        outln!("animation time  {t0} s .. {t1} s");
     }
     for w in &info.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     Ok(())
 }

@@ -1,5 +1,8 @@
 //! Argument parsing and the subcommands of the `raymap` binary.
 
+#[macro_use]
+mod console;
+
 mod animate;
 mod bench;
 mod compare;
@@ -10,6 +13,7 @@ mod progress;
 mod render;
 mod usage;
 
+pub use console::StdoutError;
 pub use usage::is_usage_error;
 
 use clap::{Parser, Subcommand};

@@ -62,44 +62,44 @@ impl MetricArg {
 #[derive(Clone, Debug, Args)]
 pub struct SharedOptions {
     /// Image width in pixels.
-    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub width: u32,
     /// Image height in pixels [default: from the camera's aspect ratio, else the width].
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub height: Option<u32>,
-    /// Samples per pixel.
-    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Samples per pixel, at most 65,536.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub spp: u32,
     /// Scene seed: every random number depends only on it and on the sample's key.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     pub seed: u64,
     /// Worker threads [default: all cores]. Results do not depend on it.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
     /// Camera index among the scene's perspective cameras, as `raymap info` lists them
     /// (orthographic cameras are skipped) [default: the first, else a framing of the
     /// scene].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub camera: Option<usize>,
     /// glTF scene index in the file [default: the file's default scene].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub scene: Option<usize>,
     /// Rendering algorithm.
     #[arg(long, value_enum, default_value_t = Integrator::Raymap)]
     pub integrator: Integrator,
     /// Maximum path length in segments, camera ray included (12 matches the reference).
-    #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub max_depth: u32,
     /// Photon paths traced from the lights, at most 100 million (each path keeps about
     /// 300 bytes of rays, so 100 million take some 30 GB before any ray map).
-    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..=i64::from(raymap::photon::MAX_PHOTONS)))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..=i64::from(raymap::photon::MAX_PHOTONS)))]
     pub photons: u32,
     /// Neighbours per density estimate (caustic estimates use half as many).
-    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub k: u32,
     /// Fixed gathering radius in metres instead of the k nearest (caustic estimates use
     /// half of it).
-    #[arg(long, conflicts_with = "k")]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "k")]
     pub radius: Option<f32>,
     /// Ray-map ranking metric [default: the one --domain implies, else tangent-plane].
     #[arg(long, value_enum)]
@@ -109,7 +109,7 @@ pub struct SharedOptions {
     #[arg(long, value_enum)]
     pub domain: Option<DomainArg>,
     /// Final-gather rays per visible point (0 = read indirect light straight from the map).
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=65536))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=65536))]
     pub final_gather: u32,
     /// Metres each photon ray is indexed past its end point, so that ray-map queries also
     /// count plane crossings there (removes the darkening of concave corners; lets light
@@ -117,7 +117,7 @@ pub struct SharedOptions {
     /// own radius, up to 5 cm (5 % of the scene diagonal in scenes smaller than 1 m)
     /// [default: 1 cm, or 1 % of the scene diagonal in scenes smaller than 1 m; see
     /// docs/results.md].
-    #[arg(long, value_parser = parse_extension)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_extension)]
     pub extension: Option<ExtensionArg>,
     /// No progress bar.
     #[arg(long)]
@@ -137,9 +137,12 @@ fn parse_extension(v: &str) -> Result<ExtensionArg, String> {
     if v == "radius" {
         return Ok(ExtensionArg::Radius);
     }
-    v.parse::<f32>()
-        .map(ExtensionArg::Metres)
-        .map_err(|_| format!("expected metres or `radius`, got {v:?}"))
+    match v.parse::<f64>() {
+        // Out of f32's range: report the value typed, not the infinity it would become.
+        Ok(m) if m.is_finite() && (m as f32).is_infinite() => Err(format!("{v} m is out of range")),
+        Ok(m) => Ok(ExtensionArg::Metres(m as f32)),
+        Err(_) => Err(format!("expected metres or `radius`, got {v:?}")),
+    }
 }
 
 /// The reach of `--extension radius` with k nearest neighbours, metres: 5 cm, shrunk with

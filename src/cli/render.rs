@@ -84,7 +84,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
     for w in &scene.info.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let load_s = t0.elapsed().as_secs_f64();
 
@@ -138,7 +138,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         )
         .with_context(|| format!("writing {}", a.output.display()))?;
         if !s.quiet {
-            eprintln!("geometry AOV -> {}", a.output.display());
+            errln!("geometry AOV -> {}", a.output.display());
         }
         return Ok(());
     }
@@ -148,7 +148,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         let prepared = PreparedScene::new(scene);
         let build_s = t.elapsed().as_secs_f64();
         if prepared.lights.is_empty() {
-            eprintln!("warning: the scene has no light; the image will be black");
+            errln!("warning: the scene has no light; the image will be black");
         }
         let source = match s.integrator {
             Integrator::Path => None,
@@ -171,7 +171,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
             );
             if !s.quiet {
                 let st = maps.stats();
-                eprintln!(
+                errln!(
                     "photons: {} paths in {:.2} s; maps ({} indirect, {} caustic rays) built and refined in {:.2} s",
                     st.paths, st.photon_s, st.global_rays, st.caustic_rays, st.tree_s
                 );
@@ -220,7 +220,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         .map_or_else(rayon::current_num_threads, |t| t as usize);
     let mrays = stats.samples as f64 / stats.render_s / 1e6;
     if !s.quiet {
-        eprintln!(
+        errln!(
             "rendered {}x{} at {} spp in {:.2} s ({:.2} M camera samples/s, {} threads); load {:.2} s, BVH {:.3} s, write {:.3} s -> {}",
             settings.width,
             settings.height,
@@ -234,7 +234,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
             a.output.display()
         );
         if stats.nonfinite_samples > 0 {
-            eprintln!(
+            errln!(
                 "warning: {} non-finite samples were dropped",
                 stats.nonfinite_samples
             );
@@ -259,7 +259,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
             "integrator": format!("{:?}", s.integrator).to_lowercase(),
             "phases": phases,
         });
-        println!("{summary:#}");
+        outln!("{summary:#}");
     }
     Ok(())
 }

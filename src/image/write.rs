@@ -41,7 +41,8 @@ pub fn check_output_format(path: &Path) -> Result<(), ImageError> {
 
 /// Checks, before any rendering work, that [`write_image`] can write `path`: its extension
 /// is `.exr` or `.png` (case-insensitive; else [`ImageError::UnsupportedExtension`]) and
-/// its parent directory exists (else [`ImageError::Io`] with `NotFound`). It does not
+/// its parent directory exists (else [`ImageError::Io`] with `NotFound`, or
+/// `NotADirectory` when a file stands there). It does not
 /// create anything.
 pub fn check_output_path(path: &Path) -> Result<(), ImageError> {
     format_of(path)?;
@@ -52,12 +53,14 @@ pub fn check_output_path(path: &Path) -> Result<(), ImageError> {
     if dir.is_dir() {
         super::check_writable(path)
     } else {
+        let (kind, what) = if dir.exists() {
+            (std::io::ErrorKind::NotADirectory, "is not a directory")
+        } else {
+            (std::io::ErrorKind::NotFound, "does not exist")
+        };
         Err(ImageError::Io {
             path: path.to_path_buf(),
-            source: std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                format!("output directory {} does not exist", dir.display()),
-            ),
+            source: std::io::Error::new(kind, format!("output directory {} {what}", dir.display())),
         })
     }
 }

@@ -41,6 +41,11 @@ pub(crate) fn summarise(ctx: &mut Ctx<'_>) -> Result<AnimationSummary> {
                 ctx.warnings
                     .push(format!("{what}: key times are not increasing"));
             }
+            if let Some(&t) = times.first().filter(|&&t| t < 0.0) {
+                ctx.warnings.push(format!(
+                    "{what}: the first key time is {t} s; glTF requires times ≥ 0 (played as given)"
+                ));
+            }
             for &t in &times {
                 range = Some(match range {
                     None => [t, t],

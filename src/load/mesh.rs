@@ -197,9 +197,14 @@ fn read_part(
         None => (0..n as u32).collect(),
     };
     if mode == Mode::Triangles && indices.len() % 3 != 0 {
+        // Without an index accessor the vertices are the triangles' corners.
+        let (count, noun) = if prim.indices.is_some() {
+            (indices.len(), "indices")
+        } else {
+            (n, "vertices (the primitive has no indices)")
+        };
         ctx.warnings.push(format!(
-            "{what}: {} indices is not a multiple of 3; the last {} ignored",
-            indices.len(),
+            "{what}: {count} {noun} is not a multiple of 3; the last {} ignored",
             indices.len() % 3
         ));
     }

@@ -52,7 +52,7 @@ use crate::scene::{Material, Scene, SceneInfo};
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct LoadOptions {
     /// Index of the glTF scene to load; `None` loads the file's default scene (`scene`),
-    /// else scene 0.
+    /// else scene 0. An index the file does not have is [`Error::InvalidSetting`].
     pub scene: Option<usize>,
 }
 
@@ -127,6 +127,14 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
     let scene_index = opts
         .scene
         .unwrap_or_else(|| root.scene.map_or(0, |s| s.value()));
+    if let Some(asked) = opts.scene.filter(|&s| s >= scene_count) {
+        // The caller's setting is the problem, not the file.
+        return Err(Error::InvalidSetting(format!(
+            "scene {asked} does not exist: {} has {scene_count} scene{}",
+            path.display(),
+            if scene_count == 1 { "" } else { "s" }
+        )));
+    }
     if scene_index >= scene_count {
         return Err(Error::InvalidScene {
             path: path.to_path_buf(),
