@@ -11,7 +11,8 @@
 //!   per chunk of paths, see `trace_batch_into`).
 //!
 //! A photon run is timed until its store is returned; freeing the store afterwards is not
-//! timed (criterion's `iter_with_large_drop`).
+//! timed (criterion's `iter_batched` with one run per batch, so that no earlier store is
+//! still held while a run is timed).
 //!
 //! `suffix_retrace` times what an incremental update does per reshot path: recovering the
 //! surface the kept ray ended on (through the whole scene, or through the instance the
@@ -26,7 +27,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rayon::prelude::*;
 
 use raymap::load::{LoadOptions, load_scene};
@@ -91,7 +92,7 @@ type Output = Box<dyn Any>;
 
 /// Best wall times of each of `runs` over [`SUMMARY_ROUNDS`] rounds, the runs taking turns
 /// within a round so that a slow spell of the machine hits them alike. A run's output is
-/// dropped outside its timing, as criterion's `iter_with_large_drop` does: freeing a
+/// dropped outside its timing, as in the criterion groups: freeing a
 /// store is not tracing it.
 fn interleaved_best<const N: usize>(runs: &mut [&mut dyn FnMut() -> Output; N]) -> [Duration; N] {
     let mut best = [Duration::MAX; N];
@@ -175,7 +176,11 @@ fn bench(c: &mut Criterion) {
     for threads in THREADS {
         let p = pool(threads);
         paths.bench_with_input(BenchmarkId::from_parameter(threads), &threads, |b, _| {
-            b.iter_with_large_drop(|| p.install(|| trace_photons(&scene, &settings)));
+            b.iter_batched(
+                || (),
+                |()| p.install(|| trace_photons(&scene, &settings)),
+                BatchSize::PerIteration,
+            );
         });
     }
     paths.finish();
@@ -186,7 +191,11 @@ fn bench(c: &mut Criterion) {
     for threads in THREADS {
         let p = pool(threads);
         rays.bench_with_input(BenchmarkId::from_parameter(threads), &threads, |b, _| {
-            b.iter_with_large_drop(|| p.install(|| trace_photons(&scene, &settings)));
+            b.iter_batched(
+                || (),
+                |()| p.install(|| trace_photons(&scene, &settings)),
+                BatchSize::PerIteration,
+            );
         });
     }
     rays.finish();

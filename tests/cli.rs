@@ -820,11 +820,31 @@ fn animate_outputs_do_not_overwrite_inputs_and_failed_checks_leave_nothing() {
     let o = animate(&["-o", frames_s, "--stats", missing.to_str().unwrap()]);
     assert_user_error(&o, "does not exist");
     no_files_but(dir.path(), &["box.gltf", "slide.json"]);
-    // Stats beside the frames, in the directory the run creates.
+    // Stats beside the frames, in the directory the run creates, or one above it.
     let stats = dir.path().join("out/stats.json");
     let o = animate(&["-o", frames_s, "--stats", stats.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     no_files_but(&dir.path().join("out"), &["f_0000.png", "stats.json"]);
+    let deep = dir.path().join("up/frames/f_####.png");
+    let stats = dir.path().join("up/stats.json");
+    let o = animate(&[
+        "-o",
+        deep.to_str().unwrap(),
+        "--stats",
+        stats.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    no_files_but(&dir.path().join("up"), &["frames", "stats.json"]);
+    // Stats that cannot be written are refused before the frames' directory is created.
+    let fresh = dir.path().join("fresh/f_####.png");
+    let o = animate(&[
+        "-o",
+        fresh.to_str().unwrap(),
+        "--stats",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(!dir.path().join("fresh").exists());
 }
 
 /// A file where an output's directory should be is named as such; an out-of-range glTF
@@ -839,12 +859,22 @@ fn output_under_a_file_scene_index_and_negative_counts() {
     assert_user_error(&o, "is not a directory");
     let o = raymap(&["info", &scene, "--scene", "9"]);
     assert_usage_error(&o, "scene 9 does not exist");
-    for (flag, value) in [
-        ("--photons", "-5"),
-        ("--width", "-32"),
-        ("--spp", "4294967295"),
-    ] {
-        let o = raymap(&["render", &scene, flag, value]);
+    let out = dir.path().join("x.png");
+    for (flag, value) in [("--photons", "-5"), ("--width", "-32"), ("--spp", "65537")] {
+        // Small settings, so that a flag let through would end soon, not hang the test.
+        let mut args = vec!["render", &scene, "-o", out.to_str().unwrap()];
+        args.extend([
+            "--photons",
+            "1",
+            "--width",
+            "1",
+            "--height",
+            "1",
+            "--spp",
+            "1",
+        ]);
+        args.extend([flag, value]);
+        let o = raymap(&args);
         assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
         assert!(stderr(&o).contains(flag), "{flag} {value}: {}", stderr(&o));
     }

@@ -15,7 +15,7 @@ use raymap::scene::Camera;
 
 use super::frames::{
     Timeline, check_parent_dir, ensure_parent_dir, frame_path, frames_arg, has_frame_number,
-    parent_dir, pose_engine, same_path, write_text_atomically,
+    parent_dir, pose_engine, resolved, same_path, write_text_atomically,
 };
 use super::options::{Integrator, SharedOptions};
 use super::progress;
@@ -138,15 +138,20 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
                 input.display()
             );
         }
-        if let Some((f, _)) = outputs.iter().find(|(_, o)| same_path(o, p)) {
+        // Every frame is in one directory: compare names only when the stats go there too.
+        let stats_dir = resolved(parent_dir(p));
+        let frames_dir = outputs.first().map(|(_, o)| resolved(parent_dir(o)));
+        if frames_dir.as_ref() == Some(&stats_dir)
+            && let Some((f, _)) = outputs.iter().find(|(_, o)| o.file_name() == p.file_name())
+        {
             anyhow::bail!("--stats {} is also the output of frame {f}", p.display());
         }
-        // The stats may go in the frames' directory, created below.
-        let in_frames_dir = outputs
-            .first()
-            .is_some_and(|(_, o)| same_path(parent_dir(o), parent_dir(p)));
-        if !in_frames_dir {
+        // The stats may go in the frames' directory or one above it, created below;
+        // anywhere else they are checked now, before anything is created.
+        let created = frames_dir.is_some_and(|d| d.starts_with(&stats_dir) && !stats_dir.is_dir());
+        if !created {
             check_parent_dir(p)?;
+            raymap::image::check_writable(p)?;
         }
     }
     // Every other check passed: the frames' directory is created (frames/frame_####.png

@@ -313,7 +313,7 @@ pub fn parent_dir(path: &Path) -> &Path {
 
 /// `path` made absolute and canonical as far as it exists: its longest existing ancestor
 /// resolved (symbolic links, `.` and `..`), the rest of it joined lexically.
-fn resolved(path: &Path) -> PathBuf {
+pub fn resolved(path: &Path) -> PathBuf {
     let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
     let parts: Vec<Component<'_>> = abs.components().collect();
     for split in (1..=parts.len()).rev() {

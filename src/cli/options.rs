@@ -137,10 +137,12 @@ fn parse_extension(v: &str) -> Result<ExtensionArg, String> {
     if v == "radius" {
         return Ok(ExtensionArg::Radius);
     }
-    match v.parse::<f64>() {
-        // Out of f32's range: report the value typed, not the infinity it would become.
-        Ok(m) if m.is_finite() && (m as f32).is_infinite() => Err(format!("{v} m is out of range")),
-        Ok(m) => Ok(ExtensionArg::Metres(m as f32)),
+    match v.parse::<f32>() {
+        // Out of f32's range: report the value typed, not the infinity it became.
+        Ok(m) if m.is_infinite() && v.parse::<f64>().is_ok_and(f64::is_finite) => {
+            Err(format!("{v} m is out of range"))
+        }
+        Ok(m) => Ok(ExtensionArg::Metres(m)),
         Err(_) => Err(format!("expected metres or `radius`, got {v:?}")),
     }
 }

@@ -103,7 +103,8 @@ pub(crate) fn label(kind: &str, index: usize, name: Option<&str>) -> String {
 ///   [`SUPPORTED_REQUIRED_EXTENSIONS`];
 /// - [`Error::Buffer`] when a buffer cannot be loaded or is shorter than its `byteLength`,
 ///   or a buffer view or accessor reaches outside its data;
-/// - [`Error::InvalidScene`] for a scene index out of range, a non-finite or singular node
+/// - [`Error::InvalidSetting`] when `opts.scene` names a scene the file does not have;
+/// - [`Error::InvalidScene`] for a default scene index out of range, a non-finite or singular node
 ///   transform, an index out of its primitive's vertex range, a non-finite position, a
 ///   missing or undecodable image, and similar content errors (the message names the
 ///   element).

@@ -72,7 +72,8 @@ impl PathStore {
     }
 
     /// Starts loading the slot of the live ray `key` into the cache (a hint for callers
-    /// that know which rays they will cut next; nothing happens for a removed key).
+    /// that know which rays they will cut next; nothing happens for a removed key). The
+    /// lookup itself loads the slot's version; the prefetch adds the ray's bytes.
     /// Contents are unchanged.
     #[inline]
     pub fn prefetch_ray(&self, key: RayKey) {
@@ -81,19 +82,22 @@ impl PathStore {
         }
     }
 
-    /// Where the live ray `key` is held, as an address for [`PathStore::prefetch_slot_at`] (`None`
-    /// for a removed key). After the ray is removed its slot is the one an insert reuses.
+    /// Where the live ray `key` is held, as an address for [`PathStore::prefetch_slot_at`]
+    /// (`None` for a removed key). Once the ray is removed, its slot goes on top of the
+    /// store's free list: inserts reuse freed slots last freed first.
     #[must_use]
     pub fn slot_address(&self, key: RayKey) -> Option<usize> {
         self.rays.get(key).map(|r| std::ptr::from_ref(r) as usize)
     }
 
-    /// Starts loading the slot whose ray was at `address` ([`PathStore::slot_address`]) into
-    /// the cache: the ray's bytes and the slot version after them. Inserting into a freed
-    /// slot reads the link to the next free slot, kept where the ray was, and the version;
-    /// the slotmap reuses freed slots last freed first, each found through that link, so a
-    /// run of inserts is a chain of cache misses unless the slots were loaded ahead. A hint
-    /// only: a stale address costs nothing but the load.
+    /// Starts loading the slot whose ray was at `address` ([`PathStore::slot_address`])
+    /// into the cache: the ray's bytes and what follows them. Inserting into a freed slot
+    /// reads the link to the next free slot and the slot's version; in slotmap 1.1 the
+    /// link is kept where the ray was and the version right after it, and freed slots are
+    /// reused last freed first, each found through that link, so a run of inserts is a
+    /// chain of cache misses unless the slots were loaded ahead. A hint only: should the
+    /// slotmap lay its slots out otherwise, or the address be stale, it costs a wasted
+    /// load and changes nothing.
     #[inline]
     pub fn prefetch_slot_at(address: usize) {
         let p = address as *const u8;
