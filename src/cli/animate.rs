@@ -129,6 +129,9 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     image.validate()?;
     rest.camera_or_default(s.camera, aspect)?;
     let extension = s.extension(rest.bounds().diagonal())?;
+    // The stats may go in the frames' directory or one above it, which the run creates
+    // below; they are checked once it exists, anywhere else now.
+    let mut stats_in_created_dir = false;
     if let Some(p) = &a.stats {
         let mut inputs = std::iter::once(&a.scene_file).chain(a.animation.as_ref());
         if let Some(input) = inputs.find(|i| same_path(i, p)) {
@@ -146,10 +149,9 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         {
             anyhow::bail!("--stats {} is also the output of frame {f}", p.display());
         }
-        // The stats may go in the frames' directory or one above it, created below;
-        // anywhere else they are checked now, before anything is created.
-        let created = frames_dir.is_some_and(|d| d.starts_with(&stats_dir) && !stats_dir.is_dir());
-        if !created {
+        stats_in_created_dir =
+            frames_dir.is_some_and(|d| d.starts_with(&stats_dir) && !stats_dir.is_dir());
+        if !stats_in_created_dir {
             check_parent_dir(p)?;
             raymap::image::check_writable(p)?;
         }
@@ -162,7 +164,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     for (_, path) in &outputs {
         check_output_path(path)?;
     }
-    if let Some(p) = &a.stats {
+    if let Some(p) = a.stats.as_ref().filter(|_| stats_in_created_dir) {
         check_parent_dir(p)?;
         raymap::image::check_writable(p)?;
     }

@@ -297,8 +297,7 @@ pub fn write_text_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
 }
 
 /// True when `a` and `b` name the same file, whether or not it exists yet: each is
-/// resolved through the directories that exist (symbolic links, `.` and `..`), else
-/// compared as an absolute path.
+/// [`resolved`] through the directories that exist.
 pub fn same_path(a: &Path, b: &Path) -> bool {
     resolved(a) == resolved(b)
 }
@@ -337,10 +336,7 @@ pub fn resolved(path: &Path) -> PathBuf {
 /// Creates the directory `path` would be written in (and its parents) unless it exists;
 /// fails, naming it, when something else stands there or it cannot be created.
 pub fn ensure_parent_dir(path: &Path) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => return Ok(()),
-    };
+    let dir = parent_dir(path);
     if dir.is_dir() {
         return Ok(());
     }
@@ -353,10 +349,7 @@ pub fn ensure_parent_dir(path: &Path) -> anyhow::Result<()> {
 
 /// Fails unless the directory `path` would be written in exists.
 pub fn check_parent_dir(path: &Path) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = parent_dir(path);
     if dir.is_dir() {
         Ok(())
     } else if dir.exists() {

@@ -77,8 +77,8 @@ impl PathStore {
     /// Contents are unchanged.
     #[inline]
     pub fn prefetch_ray(&self, key: RayKey) {
-        if let Some(r) = self.rays.get(key) {
-            Self::prefetch_slot_at(std::ptr::from_ref(r) as usize);
+        if let Some(address) = self.slot_address(key) {
+            Self::prefetch_slot_at(address);
         }
     }
 
