@@ -638,6 +638,74 @@ fn box_key_query_equals_box_domain() {
 }
 
 #[test]
+fn box_candidates_are_the_live_answers_plus_removed_keys_only() {
+    // Rays removed from the store only (the map is not told): the candidates, once the
+    // removed keys are dropped, are exactly the box query's answer; nothing else creeps in.
+    let mut store = random_store(21, 900);
+    let mut map = RayMap::new(&store, bounds(), settings(0.0));
+    let mut removed = HashSet::new();
+    for p in (0..900).step_by(4) {
+        removed.extend(store.truncate_path(p, 1).into_iter().map(|(k, _)| k));
+    }
+    assert!(!removed.is_empty());
+    let (mut scratch, mut keys, mut candidates) = (QueryScratch::new(), Vec::new(), Vec::new());
+    let mut r = rng(22);
+    let mut stale_seen = 0;
+    for i in 0..40 {
+        let x = point_in(&mut r, &bounds());
+        let half = if i % 3 == 0 {
+            1.5
+        } else {
+            0.2 + 0.3 * r.next_f32()
+        };
+        let aabb = Aabb::new(x - Vec3::splat(half), x + Vec3::splat(half));
+        map.box_candidates(&store, aabb, i % 2 == 0, &mut scratch, &mut candidates);
+        let unique: HashSet<RayKey> = candidates.iter().copied().collect();
+        assert_eq!(unique.len(), candidates.len(), "box {i}: each ray once");
+        let (mut live, stale): (Vec<RayKey>, Vec<RayKey>) =
+            candidates.iter().partition(|&&k| store.ray(k).is_some());
+        assert!(stale.iter().all(|k| removed.contains(k)), "box {i}");
+        stale_seen += stale.len();
+        map.rays_in_box_frozen(&store, aabb, &mut scratch, &mut keys);
+        live.sort_unstable();
+        keys.sort_unstable();
+        assert_eq!(live, keys, "box {i}");
+        let oracle = range_oracle(&map, &store, &RangeQuery::new(Domain::Box { aabb }));
+        assert_eq!(keys.len(), oracle.len(), "box {i}");
+        assert!(keys.iter().all(|k| oracle.contains_key(k)), "box {i}");
+    }
+    assert!(stale_seen > 0, "the untold removals were met");
+    map.validate(&store).unwrap();
+}
+
+#[test]
+fn box_queries_split_only_leaves_whose_rays_mostly_miss_the_box() {
+    // Every ray passes through the middle of the room: a box there meets all of them and
+    // splitting would only copy rays into both children; a small box in a corner meets
+    // almost none, and the leaves it reaches are split. Answers match the oracle either way.
+    let b = bounds();
+    let centre = b.center();
+    let mut store = PathStore::default();
+    let mut r = rng(23);
+    for _ in 0..600 {
+        let d = unit(&mut r);
+        store.push_path(0, [stored(centre - d * 1.4, d, 2.8)]);
+    }
+    let middle = Aabb::new(centre - Vec3::splat(0.3), centre + Vec3::splat(0.3));
+    let corner = Aabb::new(b.min, b.min + Vec3::splat(0.3));
+    let (mut scratch, mut keys) = (QueryScratch::new(), Vec::new());
+    for (aabb, splits) in [(middle, false), (corner, true)] {
+        let mut map = RayMap::new(&store, b, settings(0.0));
+        map.rays_in_box(&store, aabb, &mut scratch, &mut keys);
+        assert_eq!(map.leaf_count() > 1, splits, "box {aabb:?}");
+        let oracle = range_oracle(&map, &store, &RangeQuery::new(Domain::Box { aabb }));
+        assert_eq!(keys.len(), oracle.len(), "box {aabb:?}");
+        assert!(keys.iter().all(|k| oracle.contains_key(k)));
+        map.validate(&store).unwrap();
+    }
+}
+
+#[test]
 fn box_queries_report_rays_on_the_root_faces_once() {
     // Rays lying in the root box's faces and on the planes through its middle, where the
     // leaves meet, besides random ones; boxes touching those faces or holding all.

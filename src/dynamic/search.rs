@@ -56,15 +56,17 @@ pub fn is_affected(r: &StoredRay, change: &ObjectChange, accel: &SceneAccel) -> 
 
 /// Candidate rays of one changed object.
 pub struct Candidates {
-    /// Keys returned by the box query (or every key, for a scan).
+    /// Keys returned by the box query (or every key, for a scan). A box query's may hold
+    /// keys of rays already removed from the store, which [`exact_test`] drops.
     pub keys: Vec<RayKey>,
     /// True when the swept box left the root box and the store was scanned.
     pub scanned: bool,
 }
 
-/// Candidate rays for `swept`: a ray-map box query (refining the map when `refine`) when the
-/// box lies inside the map's root box (with a margin), else every stored ray — rays outside the root box are not
-/// indexed, so a box query there could miss affected rays.
+/// Candidate rays for `swept`: a ray-map box query (refining the map when `refine`;
+/// [`RayMap::box_candidates`], which leaves the store lookups to [`exact_test`]) when the
+/// box lies inside the map's root box (with a margin), else every stored ray — rays
+/// outside the root box are not indexed, so a box query there could miss affected rays.
 pub fn candidates(
     map: &mut RayMap,
     store: &PathStore,
@@ -78,11 +80,7 @@ pub fn candidates(
         swept.min.cmpge(root.min + margin).all() && swept.max.cmple(root.max - margin).all();
     let mut keys = Vec::new();
     if inside {
-        if refine {
-            map.rays_in_box(store, swept, scratch, &mut keys);
-        } else {
-            map.rays_in_box_frozen(store, swept, scratch, &mut keys);
-        }
+        map.box_candidates(store, swept, refine, scratch, &mut keys);
         Candidates {
             keys,
             scanned: false,
@@ -96,7 +94,8 @@ pub fn candidates(
     }
 }
 
-/// The affected rays among `keys` for `change`, as (path, bounce) pairs.
+/// The affected rays among `keys` for `change`, as (path, bounce) pairs; keys of removed
+/// rays are skipped.
 #[must_use]
 pub fn exact_test(
     store: &PathStore,

@@ -9,7 +9,8 @@ pub struct UpdateStats {
     pub materials_changed: u32,
     /// Punctual lights whose value changed.
     pub lights_changed: u32,
-    /// Rays returned by the swept-box queries (and scans), summed over changed objects.
+    /// Rays returned by the swept-box queries (and scans), summed over changed objects;
+    /// a box query may also return rays whose removal its map has deferred.
     pub candidates: u64,
     /// Changed objects searched by a scan of every stored ray instead of a ray-map box
     /// query, because their swept box left the map's root box (rays outside it are not

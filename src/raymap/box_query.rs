@@ -28,14 +28,27 @@ use crate::paths::{PathStore, RayKey};
 use rayon::prelude::*;
 
 /// A lazy box query splits only leaves holding more than this many times
-/// [`super::RayMapSettings::max_leaf_rays`] references (65,536 at the default). Box
-/// queries come once per edit, and each split they make is paid again by every later
-/// patch, which walks the rays it replaces through the finer tree: on the bundled
-/// animations (`raymap bench update`, 32 frames) a factor of 4 gave full / incremental
-/// 0.86× (glass sphere), 1.44× (block) and 29.6× (large room), 1024 gave 1.29×, 2.01× and
-/// 35.6×, and never splitting 1.68×, 2.33× and 18.9× — the large room's small box then
-/// scans every ray.
-const BOX_SPLIT_FACTOR: usize = 1024;
+/// [`super::RayMapSettings::max_leaf_rays`] references (1,024 at the default), and only
+/// those most of whose references miss the box (see [`SPLIT_MET_FRACTION`]). Box queries
+/// come once per edit, and each split they make is paid again by every later patch, which
+/// filters or walks the references the split copied.
+const BOX_SPLIT_FACTOR: usize = 16;
+
+/// References a box query samples, evenly spaced, from a leaf it may split.
+const SPLIT_SAMPLE: usize = 256;
+
+/// A box query splits a leaf only when fewer than 1/this of its sampled references meet
+/// the box. Splitting a leaf most of whose rays cross the box spares little of its scan,
+/// and copies every ray crossing the split plane into both children, which the box then
+/// meets both of. On the bundled animations (`raymap bench update`, 100,000 paths, frames
+/// 0–19, one run each; full / incremental and search / full), splitting every leaf of more
+/// than 65,536 references gave 1.94× and 5.4 % (glass sphere), 2.34× and 3.8 % (block
+/// lift), 3.31× and 2.7 % (block slide), 41.7× and 0.30 % (large room); splitting those
+/// of more than 1,024 when under a quarter of the sample met the box 2.06×, 4.2 %; 2.33×,
+/// 3.3 %; when under an eighth 2.33×, 3.1 %; 2.64×, 3.1 %; 3.37×, 3.2 %; 41.8×, 0.31 %:
+/// the Cornell box's leaves then stay whole or nearly (every ray is scanned, each once),
+/// and the large room's small box still splits its way down.
+const SPLIT_MET_FRACTION: usize = 8;
 
 /// Stack-entry flag: the node's padded box lies inside the query box.
 const INSIDE: u32 = 1 << 31;
@@ -54,17 +67,43 @@ fn owns(b: &Aabb, root: &Aabb, p: Vec3) -> bool {
     own
 }
 
+/// The fewest references a leaf must hold for a lazy box query over `aabb` to split it:
+/// [`BOX_SPLIT_FACTOR`] leaves' worth when fewer than 1/[`SPLIT_MET_FRACTION`] of an even
+/// sample of them meet the box, else none (`usize::MAX`).
+fn box_split_min_refs(map: &RayMap, i: u32, aabb: &Aabb) -> usize {
+    let min_refs = BOX_SPLIT_FACTOR * map.settings.max_leaf_rays;
+    let NodeKind::Leaf { refs, .. } = &map.arena.nodes[i as usize].kind else {
+        return min_refs;
+    };
+    if refs.len() <= min_refs {
+        return min_refs;
+    }
+    let step = refs.len().div_ceil(SPLIT_SAMPLE);
+    let (mut sampled, mut met) = (0, 0);
+    for r in refs.iter().step_by(step) {
+        sampled += 1;
+        met += usize::from(r.seg.clip(aabb).is_some());
+    }
+    if met * SPLIT_MET_FRACTION < sampled {
+        min_refs
+    } else {
+        usize::MAX
+    }
+}
+
 /// True when `inner` lies inside the closed box `outer`.
 fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
     inner.min.cmpge(outer.min).all() && inner.max.cmple(outer.max).all()
 }
 
-/// The box traversal shared by the lazy and frozen modes; pushes each live ray once.
+/// The box traversal shared by the lazy and frozen modes; pushes each ray once, and with
+/// `live_only` only the rays `store` holds.
 fn box_search<A: Access>(
     acc: &mut A,
     store: &PathStore,
     aabb: &Aabb,
     scratch: &mut QueryScratch,
+    live_only: bool,
     out: &mut Vec<RayKey>,
 ) {
     debug_assert!(!aabb.min.is_nan() && !aabb.max.is_nan());
@@ -86,7 +125,7 @@ fn box_search<A: Access>(
         if inside {
             scratch.stats.nodes_visited += 1;
         } else {
-            let min_refs = BOX_SPLIT_FACTOR * acc.map().settings.max_leaf_rays;
+            let min_refs = box_split_min_refs(acc.map(), i, aabb);
             acc.enter_coarse(store, i, &mut scratch.stats, min_refs);
         }
         let map = acc.map();
@@ -140,7 +179,9 @@ fn box_search<A: Access>(
             }
             rest.iter().for_each(&mut test);
             // The store lookups in a loop of their own, so that their misses overlap.
-            keys.retain(|&k| store.ray(k).is_some());
+            if live_only {
+                keys.retain(|&k| store.ray(k).is_some());
+            }
             keys
         })
         .collect();
@@ -166,7 +207,7 @@ impl RayMap {
         out: &mut Vec<RayKey>,
     ) {
         out.clear();
-        box_search(&mut Lazy::begin(self), store, &aabb, scratch, out);
+        box_search(&mut Lazy::begin(self), store, &aabb, scratch, true, out);
     }
 
     /// Like [`RayMap::rays_in_box`] without modifying the map.
@@ -178,6 +219,27 @@ impl RayMap {
         out: &mut Vec<RayKey>,
     ) {
         out.clear();
-        box_search(&mut Frozen(self), store, &aabb, scratch, out);
+        box_search(&mut Frozen(self), store, &aabb, scratch, true, out);
+    }
+
+    /// Like [`RayMap::rays_in_box`] (or [`RayMap::rays_in_box_frozen`] when not `refine`),
+    /// without asking the store whether each ray is live: `out` may also hold keys of
+    /// removed rays (ones whose removal the map has not applied yet, or was not told of).
+    /// For callers that look every key up anyway, as the exact tests of an update do:
+    /// each lookup is a cache miss into the store, paid once instead of twice.
+    pub fn box_candidates(
+        &mut self,
+        store: &PathStore,
+        aabb: Aabb,
+        refine: bool,
+        scratch: &mut QueryScratch,
+        out: &mut Vec<RayKey>,
+    ) {
+        out.clear();
+        if refine {
+            box_search(&mut Lazy::begin(self), store, &aabb, scratch, false, out);
+        } else {
+            box_search(&mut Frozen(self), store, &aabb, scratch, false, out);
+        }
     }
 }
