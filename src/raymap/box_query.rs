@@ -13,18 +13,20 @@
 //! the leaf above it exactly one leaf owns any point of the root box, and that leaf
 //! references the ray: the point lies on the segment, inside the leaf's box, and the leaf
 //! holds every ray whose segment meets its padded box. The entry point is computed from the
-//! ray's segment copy, the same bits in every leaf. So the leaves are tested in parallel
-//! with no set of rays already met, and the store is asked once per ray whether it is
-//! live.
+//! ray's segment copy, the same bits in every leaf (every reference goes through the same
+//! four-lane clip and ownership test, the last block of a leaf padded with a repeat). So
+//! the leaves are tested in parallel with no set of rays already met, and the store is
+//! asked once per ray whether it is live (or not at all: [`RayMap::box_candidates`]).
 
 use super::RayMap;
 use super::build::{Access, Frozen, Lazy};
-use super::geometry::{SegLanes, clip_misses4};
+use super::geometry::{SegLanes, clip4};
 use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
 use super::scratch::QueryScratch;
-use crate::math::{Aabb, Vec3};
+use crate::math::{Aabb, Vec3, Vec4};
 use crate::paths::{PathStore, RayKey};
+use glam::BVec4A;
 use rayon::prelude::*;
 
 /// A lazy box query splits only leaves holding more than this many times
@@ -56,15 +58,43 @@ const INSIDE: u32 = 1 << 31;
 /// References per parallel task of a box query's test pass.
 const TEST_CHUNK: usize = 4096;
 
-/// True when the leaf with box `b` owns the point `p` of the root box `root`: `b` taken
-/// half-open, `[min, max)`, except on the root's upper faces, which the leaves there own.
-#[inline]
-fn owns(b: &Aabb, root: &Aabb, p: Vec3) -> bool {
-    let mut own = true;
-    for a in 0..3 {
-        own &= (p[a] >= b.min[a]) & ((p[a] < b.max[a]) | (b.max[a] == root.max[a]));
+/// Which of four entry points a leaf owns (see the module docs): a point owned by the
+/// leaf with box `b` lies in `b` taken half-open, `[min, max)`, except on the root box's
+/// upper faces, which the leaves there own. Points are first clamped into the root box,
+/// where the leaves tile (they leave it by a rounding at most).
+struct OwnerTest {
+    min: [Vec4; 3],
+    max: [Vec4; 3],
+    /// Per axis: the leaf's upper face is the root's, and closed.
+    closed: [BVec4A; 3],
+    root_min: [Vec4; 3],
+    root_max: [Vec4; 3],
+}
+
+impl OwnerTest {
+    fn new(b: &Aabb, root: &Aabb) -> Self {
+        let lanes = |v: Vec3| [0, 1, 2].map(|a| Vec4::splat(v[a]));
+        OwnerTest {
+            min: lanes(b.min),
+            max: lanes(b.max),
+            closed: [0, 1, 2].map(|a| BVec4A::splat(b.max[a] == root.max[a])),
+            root_min: lanes(root.min),
+            root_max: lanes(root.max),
+        }
     }
-    own
+
+    /// Lane `i` is set when the leaf owns the point of segment `i` at parameter `t[i]`.
+    #[inline(always)]
+    fn owned(&self, segs: &SegLanes, t: Vec4) -> u32 {
+        let mut own = BVec4A::splat(true);
+        for a in 0..3 {
+            let p = (segs.o[a] + segs.d[a] * t)
+                .max(self.root_min[a])
+                .min(self.root_max[a]);
+            own &= p.cmpge(self.min[a]) & (p.cmplt(self.max[a]) | self.closed[a]);
+        }
+        own.bitmask()
+    }
 }
 
 /// The fewest references a leaf must hold for a lazy box query over `aabb` to split it:
@@ -159,25 +189,25 @@ fn box_search<A: Access>(
                 return Vec::new();
             };
             let mut keys = Vec::new();
-            let mut test = |r: &LeafRay| {
-                if let Some((t_in, _)) = r.seg.clip(aabb)
-                    // Within the root box, where the leaves tile (a rounding away at most).
-                    && owns(&node.bounds, &root, r.seg.at(t_in).clamp(root.min, root.max))
-                {
-                    keys.push(r.key);
+            let owner = OwnerTest::new(&node.bounds, &root);
+            let mut test = |block: [&LeafRay; 4], lanes: u32| {
+                let segs = SegLanes::new(block.map(|r| &r.seg));
+                let (met, t_in) = clip4(&segs, aabb);
+                let mut found = met & lanes & owner.owned(&segs, t_in);
+                while found != 0 {
+                    keys.push(block[found.trailing_zeros() as usize].key);
+                    found &= found - 1;
                 }
             };
-            // Most references miss the box: four at a time are sorted out first.
+            // Four references at a time; the last block repeats its last reference.
             let (blocks, rest) = refs[start..end].as_chunks::<4>();
             for b in blocks {
-                let lanes = SegLanes::new(b.each_ref().map(|r| &r.seg));
-                let mut met = !clip_misses4(&lanes, aabb) & 0b1111;
-                while met != 0 {
-                    test(&b[met.trailing_zeros() as usize]);
-                    met &= met - 1;
-                }
+                test(b.each_ref(), 0b1111);
             }
-            rest.iter().for_each(&mut test);
+            if let Some(last) = rest.last() {
+                let block = std::array::from_fn(|j| rest.get(j).unwrap_or(last));
+                test(block, (1 << rest.len()) - 1);
+            }
             // The store lookups in a loop of their own, so that their misses overlap.
             if live_only {
                 keys.retain(|&k| store.ray(k).is_some());

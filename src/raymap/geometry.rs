@@ -78,12 +78,13 @@ impl SegLanes {
     }
 }
 
-/// Lane `i` is set when [`Seg::clip`] of segment `i` against `b` is `None`: the arithmetic
-/// of [`clip_interval`], operation for operation, four segments at once (box queries test
-/// many segments against one box, most of which miss it).
+/// Four clips at once: lane `i` of the mask is set when [`Seg::clip`] of segment `i`
+/// against `b` is `Some`, and then lane `i` of the vector is that clip's start. The
+/// arithmetic of [`clip_interval`], operation for operation (box queries test many
+/// segments against one box, most of which miss it).
 #[inline(always)]
 #[must_use]
-pub(crate) fn clip_misses4(segs: &SegLanes, b: &Aabb) -> u32 {
+pub(crate) fn clip4(segs: &SegLanes, b: &Aabb) -> (u32, Vec4) {
     let (mut t0, mut t1) = (segs.t0, segs.t1);
     let mut outside = BVec4A::splat(false);
     for a in 0..3 {
@@ -99,7 +100,7 @@ pub(crate) fn clip_misses4(segs: &SegLanes, b: &Aabb) -> u32 {
         t0 = t0.max(tn);
         t1 = t1.min(tf);
     }
-    (outside | !t0.cmple(t1)).bitmask()
+    (!(outside | !t0.cmple(t1)).bitmask() & 0b1111, t0)
 }
 
 /// A ray restricted to its indexed interval: `o + t·d` for `t` in `[t0, t1]`.
@@ -344,7 +345,7 @@ mod tests {
     }
 
     #[test]
-    fn four_clips_at_once_miss_exactly_where_one_clip_does() {
+    fn four_clips_at_once_equal_one_clip_each() {
         use crate::sampling::{CounterRng, Domain};
         let mut rng = CounterRng::new(Domain::Misc, 5, 0, 0);
         let mut v = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
@@ -369,15 +370,15 @@ mod tests {
                     t1: 0.3 + ((i + j) % 6) as f32 * 0.5,
                 }
             });
-            let mask = clip_misses4(&SegLanes::new(segs.each_ref()), &b);
+            let (mask, t_in) = clip4(&SegLanes::new(segs.each_ref()), &b);
             for (lane, s) in segs.iter().enumerate() {
-                let missed = mask & (1 << lane) != 0;
-                assert_eq!(
-                    missed,
-                    s.clip(&b).is_none(),
-                    "case {i} lane {lane}: {s:?} {b:?}"
-                );
-                counts[usize::from(missed)] += 1;
+                let met = mask & (1 << lane) != 0;
+                let clip = s.clip(&b);
+                assert_eq!(met, clip.is_some(), "case {i} lane {lane}: {s:?} {b:?}");
+                if let Some((t, _)) = clip {
+                    assert_eq!(t, t_in[lane], "case {i} lane {lane}: the same start");
+                }
+                counts[usize::from(!met)] += 1;
             }
         }
         assert!(
