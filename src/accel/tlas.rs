@@ -185,6 +185,19 @@ impl SceneAccel {
         self.instance_hit(i as u32, &top_ray(ray), ray.t_max)
     }
 
+    /// True when instance `i` alone is hit by `ray` (unit direction) with `t` in
+    /// (0, `ray.t_max`): the any-hit form of [`SceneAccel::intersect_instance`], which stops
+    /// at the first hit found. The two agree except, at most, for a hit within rounding of
+    /// `ray.t_max`.
+    #[must_use]
+    pub fn instance_occludes(&self, i: usize, ray: &Ray) -> bool {
+        let inst = &self.instances[i];
+        let r = top_ray(ray);
+        let o = inst.object_from_world.transform_point3a(r.origin);
+        let d = inst.object_from_world.transform_vector3a(r.direction);
+        self.meshes[inst.mesh as usize].occluded(o, d, ray.t_max)
+    }
+
     /// Instance `i`'s closest hit along the top-level ray `r` below `bound`.
     fn instance_hit(&self, i: u32, r: &obvhs::ray::Ray, bound: f32) -> Option<Hit> {
         let inst = &self.instances[i as usize];
@@ -337,6 +350,53 @@ mod tests {
                 assert_eq!(Some(h), fresh.intersect_instance(1, &ray));
             }
         }
+    }
+
+    #[test]
+    fn any_hit_of_one_instance_agrees_with_its_closest_hit() {
+        // A box of 12 triangles, moved and turned; rays from random points at random
+        // lengths, some ending just short of or just past the box.
+        let p: Vec<Vec3> = (0..8)
+            .map(|c| Vec3::new((c & 1) as f32, ((c >> 1) & 1) as f32, (c >> 2) as f32))
+            .collect();
+        let t = vec![
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ];
+        let xf = Affine3A::from_rotation_translation(
+            glam::Quat::from_rotation_y(0.4),
+            Vec3::new(0.3, -0.2, 0.1),
+        );
+        let accel = SceneAccel::new([(p.as_slice(), t.as_slice())], [(0, xf)]);
+        let mut rng = CounterRng::new(Domain::Misc, 9, 0, 0);
+        let mut v = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0 - 2.0;
+        let mut hits = 0;
+        for i in 0..4000 {
+            let origin = v();
+            let aim = xf.transform_point3(Vec3::splat(0.5)) + v() * 0.4;
+            let dir = (aim - origin).normalize_or(Vec3::Y);
+            let closest = accel.intersect_instance(0, &Ray::new(origin, dir));
+            let length = match (i % 3, closest) {
+                (0, Some(h)) => h.t * 0.999,
+                (1, Some(h)) => h.t * 1.001,
+                _ => 0.5 + 3.0 * (i % 7) as f32 / 7.0,
+            };
+            let seg = Ray::segment(origin, dir, length);
+            let any = accel.instance_occludes(0, &seg);
+            assert_eq!(any, accel.intersect_instance(0, &seg).is_some(), "ray {i}");
+            hits += usize::from(any);
+        }
+        assert!(hits > 1000 && hits < 3000, "{hits} of 4000 hit");
     }
 
     #[test]

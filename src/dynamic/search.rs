@@ -48,9 +48,11 @@ pub fn is_affected(r: &StoredRay, change: &ObjectChange, accel: &SceneAccel) -> 
     {
         return true;
     }
+    // Any hit short of `reach` will do (it is far more than rounding short of it), so the
+    // any-hit test, which stops at the first it finds.
     change.new.is_some_and(|i| {
         let seg = Ray::segment(r.origin, r.dir, reach(r.length));
-        accel.intersect_instance(i as usize, &seg).is_some()
+        accel.instance_occludes(i as usize, &seg)
     })
 }
 
@@ -103,12 +105,21 @@ pub fn exact_test(
     change: &ObjectChange,
     accel: &SceneAccel,
 ) -> Vec<(u32, u32)> {
-    keys.par_iter()
-        .filter_map(|&k| store.ray(k))
-        .filter(|r| is_affected(r, change, accel))
-        .map(|r| (r.path, u32::from(r.bounce)))
+    keys.par_chunks(EXACT_CHUNK)
+        .flat_map_iter(|chunk| {
+            // The store lookups in a loop of their own, so that their cache misses overlap
+            // instead of each waiting behind the previous ray's intersection test.
+            let rays: Vec<&StoredRay> = chunk.iter().filter_map(|&k| store.ray(k)).collect();
+            rays.into_iter()
+                .filter(|r| is_affected(r, change, accel))
+                .map(|r| (r.path, u32::from(r.bounce)))
+        })
         .collect()
 }
+
+/// Candidates per parallel task of the exact tests: enough that the store lookups of a
+/// task overlap, few enough that the rays they load are still cached for the tests.
+const EXACT_CHUNK: usize = 512;
 
 /// Every stored ray the exact test marks affected by `change` (the brute-force reference
 /// of the search).
