@@ -49,6 +49,12 @@ use crate::render::{
 };
 use crate::scene::{Camera, Instance, Light, Material, Mesh, Scene};
 
+/// The render's cached density maps are dropped (and built afresh by the next render)
+/// instead of patched when an update replaced (removed plus added) more than 1/this of
+/// the stored rays: they are refined far more finely than the engine's box-query map,
+/// and each replaced ray costs a patch a walk through that refinement.
+const CACHE_REBUILD_FRACTION: usize = 2;
+
 /// Settings of an [`Engine`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EngineSettings {
@@ -558,9 +564,14 @@ impl Engine {
             .get_mut()
             .unwrap_or_else(PoisonError::into_inner);
         match (&delta, cache.as_mut()) {
-            (StoreDelta::Replaced(r), Some(c)) => c.patch(&self.store, &r.removed, &r.added),
-            (StoreDelta::Restarted, _) => *cache = None,
+            (StoreDelta::Replaced(r), Some(c))
+                if (r.removed.len() + r.added.len()) * CACHE_REBUILD_FRACTION
+                    <= self.store.ray_count() =>
+            {
+                c.patch(&self.store, &r.removed, &r.added);
+            }
             (_, None) => {}
+            _ => *cache = None,
         }
         self.traced_ids.clone_from(&self.ids);
         self.traced_materials

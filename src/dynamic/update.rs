@@ -16,9 +16,17 @@ use crate::raymap::{QueryScratch, RayMap};
 use crate::render::PreparedScene;
 use crate::scene::LightSet;
 
-/// The ray map is started afresh instead of patched when more than 1/this of the rays were
-/// replaced (removed plus added, against the rays stored after the update).
-const REBUILD_FRACTION: usize = 2;
+/// The ray map is started afresh instead of patched when the rays replaced (removed plus
+/// added) are more than this fraction of the rays stored after the update. The box-query
+/// map is flat or nearly (see `raymap/box_query.rs`), so a patch filters every reference
+/// and appends the new ones, while a fresh map copies every ray's segment out of the
+/// store. Measured on the block lift (frames 20–61, two runs each, 100,000 paths): the
+/// map phase at 22–30 % of the paths affected took 7.8 ms patched against 12.2 ms
+/// started afresh, at 30–40 % 9.2 against 12.7 ms, at 40–50 % 13.0 against 12.7 ms and at
+/// 50–62 % 13.6 against 12.5 ms; replacing 4/5 of the rays is about 38 % of its paths.
+const REBUILD_NUMERATOR: usize = 4;
+/// See [`REBUILD_NUMERATOR`].
+const REBUILD_DENOMINATOR: usize = 5;
 
 /// Every path is traced afresh instead of cut and reshot when the cut suffixes hold more
 /// than this fraction of the stored rays. Measured on the Cornell box (block lift, 100,000
@@ -77,7 +85,8 @@ pub struct UpdateTarget<'a> {
 pub enum StoreDelta {
     /// These rays were removed (keys with their values) and these added.
     Replaced(Reshot),
-    /// The store was traced afresh or the ray map restarted: rebuild what indexes it.
+    /// The store was traced afresh, or the scene grew out of the ray map's root box:
+    /// rebuild what indexes it.
     Restarted,
 }
 
@@ -263,14 +272,12 @@ pub fn update(
     stats.retrace_ms = ms(t);
 
     // Patch the ray map; or start it afresh (one lazy root leaf, refined again by later
-    // queries) when the edit replaced more than 1/REBUILD_FRACTION of the rays — a
-    // replaced ray costs several times what indexing it in a fresh map does (block slide:
-    // patch 13 ms for ≈ 88,700 rays out and in, fresh map 11 ms for 345,000) — or when the
-    // scene grew out of its root box (rays outside it are not indexed).
+    // queries) when the edit replaced most of the rays (see REBUILD_NUMERATOR), or when
+    // the scene grew out of its root box (rays outside it are not indexed).
     let t = Instant::now();
     let grown = root_box_holding(map, prepared.scene.bounds());
     let churn = reshot.removed.len() + reshot.added.len();
-    if grown.is_none() && churn * REBUILD_FRACTION <= store.ray_count() {
+    if grown.is_none() && churn * REBUILD_DENOMINATOR <= store.ray_count() * REBUILD_NUMERATOR {
         map.patch(store, &reshot.removed, &reshot.added);
     } else {
         let root = grown.unwrap_or(map.bounds());
@@ -279,7 +286,7 @@ pub fn update(
     }
     stats.map_ms = ms(t);
     stats.total_ms = ms(start);
-    let delta = if stats.map_rebuilt {
+    let delta = if grown.is_some() {
         StoreDelta::Restarted
     } else {
         StoreDelta::Replaced(reshot)
