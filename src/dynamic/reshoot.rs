@@ -35,8 +35,9 @@ const TASKS_PER_BATCH: usize = 32;
 pub struct Reshot {
     /// Removed rays with the values they had (for removal from an index).
     pub removed: Vec<(RayKey, StoredRay)>,
-    /// Keys of the new rays.
-    pub added: Vec<RayKey>,
+    /// The new rays, keys with the values stored (the store need not be read again to
+    /// index them).
+    pub added: Vec<(RayKey, StoredRay)>,
 }
 
 /// One path to reshoot: from bounce `cut` on, continuing from the kept ray `prefix`
@@ -141,7 +142,7 @@ pub fn reshoot(
     // store does nothing else in between) — and load them ahead.
     let mut freed_at: Vec<usize> = Vec::with_capacity(removed_rays);
     let mut append = |store: &mut PathStore,
-                      added: &mut Vec<RayKey>,
+                      added: &mut Vec<(RayKey, StoredRay)>,
                       freed_at: &[usize],
                       traced: Vec<Traced>| {
         for task in traced {
@@ -159,7 +160,8 @@ pub fn reshoot(
                         PathStore::prefetch_slot_at(freed_at[i]);
                     }
                 }
-                store.append_rays_into(job.path, task.rays[start..end].iter().copied(), added);
+                let rays = task.rays[start..end].iter().copied();
+                store.append_rays_with_values(job.path, rays, added);
                 start = end;
             }
         }

@@ -278,7 +278,7 @@ pub fn update(
     let grown = root_box_holding(map, prepared.scene.bounds());
     let churn = reshot.removed.len() + reshot.added.len();
     if grown.is_none() && churn * REBUILD_DENOMINATOR <= store.ray_count() * REBUILD_NUMERATOR {
-        map.patch(store, &reshot.removed, &reshot.added);
+        map.patch_rays(store, &reshot.removed, &reshot.added);
     } else {
         let root = grown.unwrap_or(map.bounds());
         restart_map(map, store, root, ());

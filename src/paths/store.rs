@@ -120,7 +120,7 @@ impl PathStore {
             rays: PathKeys::new(),
         });
         // No list of new keys is built only to be dropped.
-        self.append_each(index, rays, |_| {});
+        self.append_each(index, rays, |_, _| {});
         index
     }
 
@@ -168,16 +168,27 @@ impl PathStore {
         rays: impl IntoIterator<Item = StoredRay>,
         keys: &mut Vec<RayKey>,
     ) {
-        self.append_each(i, rays, |k| keys.push(k));
+        self.append_each(i, rays, |k, _| keys.push(k));
+    }
+
+    /// As [`PathStore::append_rays`], appending each new key with the ray as stored (its
+    /// path and bounce set) to `added`.
+    pub fn append_rays_with_values(
+        &mut self,
+        i: u32,
+        rays: impl IntoIterator<Item = StoredRay>,
+        added: &mut Vec<(RayKey, StoredRay)>,
+    ) {
+        self.append_each(i, rays, |k, r| added.push((k, *r)));
     }
 
     /// Appends `rays` to path `i`, numbering their bounces on from its last ray, and hands
-    /// each new key to `new_key`. The path's key list grows once, by the rays' size hint.
+    /// each new key (with the ray as stored) to `new_key`. The path's key list grows once, by the rays' size hint.
     fn append_each(
         &mut self,
         i: u32,
         rays: impl IntoIterator<Item = StoredRay>,
-        mut new_key: impl FnMut(RayKey),
+        mut new_key: impl FnMut(RayKey, &StoredRay),
     ) {
         let rays = rays.into_iter();
         self.paths[i as usize].rays.reserve(rays.size_hint().0);
@@ -187,7 +198,7 @@ impl PathStore {
             r.bounce = path.rays.len() as u8;
             let k = self.rays.insert(r);
             self.paths[i as usize].rays.push(k);
-            new_key(k);
+            new_key(k, &r);
         }
     }
 

@@ -187,7 +187,45 @@ impl RayMap {
                 Some(LeafRay { seg, key })
             })
             .collect();
-        let stats = self.apply_patch(removed, &new_refs);
+        self.patch_refs(store, removed, &new_refs)
+    }
+
+    /// [`RayMap::patch`] with the added rays' values given beside their keys (as `store`
+    /// holds them: live rays, not indexed yet), so that the store is not read for them —
+    /// for a caller that has just written them, like an update's reshoot.
+    pub fn patch_rays(
+        &mut self,
+        store: &PathStore,
+        removed: &[(RayKey, StoredRay)],
+        added: &[(RayKey, StoredRay)],
+    ) -> PatchStats {
+        debug_assert!(
+            added
+                .iter()
+                .all(|(k, r)| store.ray(*k).is_some_and(|s| s.to_bits() == r.to_bits())),
+            "added rays as the store holds them"
+        );
+        let new_refs: Vec<LeafRay> = added
+            .par_iter()
+            .with_min_len(WALK_CHUNK)
+            .filter_map(|&(key, ref ray)| {
+                Some(LeafRay {
+                    seg: self.seg(ray)?,
+                    key,
+                })
+            })
+            .collect();
+        self.patch_refs(store, removed, &new_refs)
+    }
+
+    /// The patch of `removed` and the new references `new_refs`, then the budget.
+    fn patch_refs(
+        &mut self,
+        store: &PathStore,
+        removed: &[(RayKey, StoredRay)],
+        new_refs: &[LeafRay],
+    ) -> PatchStats {
+        let stats = self.apply_patch(removed, new_refs);
         if stats.refs_added > 0 && !self.fits(0) {
             self.make_room(store, 0, None);
         }
@@ -501,7 +539,13 @@ mod tests {
             for &k in &added {
                 assert!(single.insert(&store, k));
             }
+            // With the added rays' values given, the same patch.
+            let mut by_value = batch.clone();
+            let values: Vec<(crate::paths::RayKey, StoredRay)> =
+                added.iter().map(|&k| (k, *store.ray(k).unwrap())).collect();
             let stats = batch.patch(&store, &gone, &added);
+            assert_eq!(by_value.patch_rays(&store, &gone, &values), stats);
+            assert!(leaves(&by_value) == leaves(&batch), "patch_rays differs");
             walked.push(stats.walked);
             assert_eq!(stats.rays_indexed, added.len());
             assert_eq!(batch.reference_count(), single.reference_count());

@@ -60,20 +60,22 @@ impl DensityCache {
     }
 
     /// Takes out the rays `removed` (keys with their old values) and puts in the rays
-    /// `added` of `store`, each into the map whose rays it belongs to.
-    pub fn patch(&mut self, store: &PathStore, removed: &[(RayKey, StoredRay)], added: &[RayKey]) {
+    /// `added` (keys with their values, as `store` holds them), each into the map whose
+    /// rays it belongs to.
+    pub fn patch(
+        &mut self,
+        store: &PathStore,
+        removed: &[(RayKey, StoredRay)],
+        added: &[(RayKey, StoredRay)],
+    ) {
         for (map, keep) in [
             (&mut self.global, is_global as fn(&StoredRay) -> bool),
             (&mut self.caustic, is_caustic),
         ] {
-            let out: Vec<(RayKey, StoredRay)> =
-                removed.iter().filter(|(_, r)| keep(r)).copied().collect();
-            let into: Vec<RayKey> = added
-                .iter()
-                .copied()
-                .filter(|&k| store.ray(k).is_some_and(keep))
-                .collect();
-            map.patch(store, &out, &into);
+            let pick = |rays: &[(RayKey, StoredRay)]| -> Vec<(RayKey, StoredRay)> {
+                rays.iter().filter(|(_, r)| keep(r)).copied().collect()
+            };
+            map.patch_rays(store, &pick(removed), &pick(added));
         }
     }
 }
