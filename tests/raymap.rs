@@ -687,15 +687,20 @@ fn box_queries_split_only_leaves_whose_rays_mostly_miss_the_box() {
     let centre = b.center();
     let mut store = PathStore::default();
     let mut r = rng(23);
-    for _ in 0..600 {
+    for _ in 0..3000 {
         let d = unit(&mut r);
         store.push_path(0, [stored(centre - d * 1.4, d, 2.8)]);
     }
+    // Box queries split leaves of more than 1024 leaves' worth of references only.
+    let fine = RayMapSettings {
+        max_leaf_rays: 2,
+        ..settings(0.0)
+    };
     let middle = Aabb::new(centre - Vec3::splat(0.3), centre + Vec3::splat(0.3));
     let corner = Aabb::new(b.min, b.min + Vec3::splat(0.3));
     let (mut scratch, mut keys) = (QueryScratch::new(), Vec::new());
     for (aabb, splits) in [(middle, false), (corner, true)] {
-        let mut map = RayMap::new(&store, b, settings(0.0));
+        let mut map = RayMap::new(&store, b, fine);
         map.rays_in_box(&store, aabb, &mut scratch, &mut keys);
         assert_eq!(map.leaf_count() > 1, splits, "box {aabb:?}");
         let oracle = range_oracle(&map, &store, &RangeQuery::new(Domain::Box { aabb }));

@@ -30,11 +30,16 @@ use glam::BVec4A;
 use rayon::prelude::*;
 
 /// A lazy box query splits only leaves holding more than this many times
-/// [`super::RayMapSettings::max_leaf_rays`] references (1,024 at the default), and only
+/// [`super::RayMapSettings::max_leaf_rays`] references (65,536 at the default), and only
 /// those most of whose references miss the box (see [`SPLIT_MET_FRACTION`]). Box queries
 /// come once per edit, and each split they make is paid again by every later patch, which
-/// filters or walks the references the split copied.
-const BOX_SPLIT_FACTOR: usize = 16;
+/// filters or walks the references the split copied. A smaller size let a small map
+/// refine without end where its boxes went: in `examples/long_run.rs` (68,000 rays, 1000
+/// frames) 1,024 references grew the map from 68,000 references to 167,000 and the live
+/// heap from 10.5 to 19.4 MiB, 16,384 to 145,000 and 17.2 MiB, while at 65,536 the map
+/// stays at 90,000 references in three nodes and the heap at 11.8–13.4 MiB; the bundled
+/// animations' updates came out the same within the noise.
+const BOX_SPLIT_FACTOR: usize = 1024;
 
 /// References a box query samples, evenly spaced, from a leaf it may split.
 const SPLIT_SAMPLE: usize = 256;
@@ -49,7 +54,8 @@ const SPLIT_SAMPLE: usize = 256;
 /// of more than 1,024 when under a quarter of the sample met the box 2.06×, 4.2 %; 2.33×,
 /// 3.3 %; when under an eighth 2.33×, 3.1 %; 2.64×, 3.1 %; 3.37×, 3.2 %; 41.8×, 0.31 %:
 /// the Cornell box's leaves then stay whole or nearly (every ray is scanned, each once),
-/// and the large room's small box still splits its way down.
+/// and the large room's small box still splits its way down. (Splitting from 65,536
+/// references on, see [`BOX_SPLIT_FACTOR`], gives the same.)
 const SPLIT_MET_FRACTION: usize = 8;
 
 /// Stack-entry flag: the node's padded box lies inside the query box.
