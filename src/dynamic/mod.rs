@@ -16,7 +16,8 @@
 //!    instead (`scan_fallbacks` in [`UpdateStats`]).
 //! 3. **Exact test.** A candidate ray is affected when it ended on the object in its old
 //!    pose (`end_instance`), or when its segment — to a hair past its end, so that ties
-//!    are caught — hits the object in its new pose (the single instance is intersected).
+//!    are caught — hits the object in its new pose anywhere (an any-hit test of the
+//!    single instance).
 //!    A ray that ended on a triangle whose material changed makes its path reshoot from
 //!    the next bounce (the scattering there changes). When the light set changed, the
 //!    emission of the paths that may emit differently is evaluated again (every path when
@@ -27,7 +28,8 @@
 //!    suffix reshot with the path's own random streams ([`crate::photon::retrace_from`]
 //!    from ray `b − 1`, or the whole path when `b = 0`).
 //! 5. **Patch.** The removed rays are removed from the ray map and the new ones
-//!    inserted; the map is not rebuilt unless the scene grew out of its root box.
+//!    inserted; the map is started afresh only when most of the rays were replaced or
+//!    the scene grew out of its root box.
 //!
 //! # Why it is exact
 //! A ray's hit depends only on the instances its segment meets: the closest hit is the
