@@ -492,11 +492,21 @@ fn renders_from_patched_density_maps_equal_fresh_ones() {
             .collect()
     };
     engine.render(&camera, &options).unwrap();
-    for step in 0..3 {
-        let xf = translated(&engine, "glass_sphere", Vec3::new(0.0, 0.02, 0.0));
+    // Small moves patch the cached maps; larger ones replace more than half of the rays
+    // (the cached maps are dropped, the box-query map is still patched); the last lifts
+    // the sphere out of the room's bounds (the box-query map is restarted over a larger
+    // root box, the cached maps dropped).
+    let moves = [0.02, 0.02, 0.02, 0.12, 0.2, -0.3, 0.35].map(|y| Vec3::new(0.0, y, 0.0));
+    // Updates that kept the cached maps, dropped them, restarted the box-query map.
+    let mut kinds = [0; 3];
+    for (step, by) in moves.into_iter().enumerate() {
+        let xf = translated(&engine, "glass_sphere", by);
         engine.set_transform("glass_sphere", xf).unwrap();
         let stats = engine.update().unwrap();
-        assert!(stats.affected_paths > 0 && !stats.map_rebuilt, "{stats:?}");
+        let churn =
+            (stats.rays_removed + stats.rays_added) as f64 / engine.store().ray_count() as f64;
+        assert!(stats.affected_paths > 0 && !stats.retraced_all, "{stats:?}");
+        kinds[usize::from(churn > 0.5) + usize::from(stats.map_rebuilt)] += 1;
         let patched = engine.render(&camera, &options).unwrap();
         // Fresh: retrace the posed scene, build the maps from that store.
         let prepared = PreparedScene::new(engine.scene().clone());
@@ -521,6 +531,7 @@ fn renders_from_patched_density_maps_equal_fresh_ones() {
             a.len()
         );
     }
+    assert!(kinds.iter().all(|&n| n > 0), "{kinds:?}");
 }
 
 /// One random edit, drawn from numbers in [0, 1).

@@ -641,13 +641,27 @@ fn box_key_query_equals_box_domain() {
 fn box_candidates_are_the_live_answers_plus_removed_keys_only() {
     // Rays removed from the store only (the map is not told): the candidates, once the
     // removed keys are dropped, are exactly the box query's answer; nothing else creeps in.
-    let mut store = random_store(21, 900);
-    let mut map = RayMap::new(&store, bounds(), settings(0.0));
+    let mut store = random_store(21, 4000);
+    // A lazy map whose box queries split leaves from 1,024 references on, and an eager
+    // one: answers are gathered from many leaves.
+    let fine = RayMapSettings {
+        max_leaf_rays: 1,
+        ..settings(0.0)
+    };
+    let lazy = RayMap::new(&store, bounds(), fine);
+    let eager = RayMap::build_eager(&store, bounds(), settings(0.0));
     let mut removed = HashSet::new();
-    for p in (0..900).step_by(4) {
+    for p in (0..4000).step_by(4) {
         removed.extend(store.truncate_path(p, 1).into_iter().map(|(k, _)| k));
     }
     assert!(!removed.is_empty());
+    for mut map in [lazy, eager] {
+        box_candidates_check(&mut map, &store, &removed);
+        assert!(map.leaf_count() > 4, "{} leaves", map.leaf_count());
+    }
+}
+
+fn box_candidates_check(map: &mut RayMap, store: &PathStore, removed: &HashSet<RayKey>) {
     let (mut scratch, mut keys, mut candidates) = (QueryScratch::new(), Vec::new(), Vec::new());
     let mut r = rng(22);
     let mut stale_seen = 0;
@@ -659,23 +673,30 @@ fn box_candidates_are_the_live_answers_plus_removed_keys_only() {
             0.2 + 0.3 * r.next_f32()
         };
         let aabb = Aabb::new(x - Vec3::splat(half), x + Vec3::splat(half));
-        map.box_candidates(&store, aabb, i % 2 == 0, &mut scratch, &mut candidates);
+        map.box_candidates(store, aabb, i % 2 == 0, &mut scratch, &mut candidates);
         let unique: HashSet<RayKey> = candidates.iter().copied().collect();
         assert_eq!(unique.len(), candidates.len(), "box {i}: each ray once");
         let (mut live, stale): (Vec<RayKey>, Vec<RayKey>) =
             candidates.iter().partition(|&&k| store.ray(k).is_some());
         assert!(stale.iter().all(|k| removed.contains(k)), "box {i}");
         stale_seen += stale.len();
-        map.rays_in_box_frozen(&store, aabb, &mut scratch, &mut keys);
+        map.rays_in_box_frozen(store, aabb, &mut scratch, &mut keys);
         live.sort_unstable();
         keys.sort_unstable();
         assert_eq!(live, keys, "box {i}");
-        let oracle = range_oracle(&map, &store, &RangeQuery::new(Domain::Box { aabb }));
-        assert_eq!(keys.len(), oracle.len(), "box {i}");
+        // Every answer inside the box (or within rounding of its faces), none missed.
+        let oracle = range_oracle(map, store, &RangeQuery::new(Domain::Box { aabb }));
+        let found: HashSet<RayKey> = keys.iter().copied().collect();
         assert!(keys.iter().all(|k| oracle.contains_key(k)), "box {i}");
+        assert!(
+            oracle
+                .iter()
+                .all(|(k, c)| !matches!(c, Class::In(_)) || found.contains(k)),
+            "box {i}: a ray inside the box was missed"
+        );
     }
     assert!(stale_seen > 0, "the untold removals were met");
-    map.validate(&store).unwrap();
+    map.validate(store).unwrap();
 }
 
 #[test]

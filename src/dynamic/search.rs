@@ -48,8 +48,10 @@ pub fn is_affected(r: &StoredRay, change: &ObjectChange, accel: &SceneAccel) -> 
     {
         return true;
     }
-    // Any hit short of `reach` will do (it is far more than rounding short of it), so the
-    // any-hit test, which stops at the first it finds.
+    // Whether the object is hit at all before `reach`, not where: the any-hit test, which
+    // stops at the first hit it finds. Every hit that could change the ray lies far more
+    // than a rounding short of `reach`, where it agrees with the closest-hit test; near
+    // `reach` it can only report more, which reshoots more and stays exact.
     change.new.is_some_and(|i| {
         let seg = Ray::segment(r.origin, r.dir, reach(r.length));
         accel.instance_occludes(i as usize, &seg)

@@ -339,6 +339,17 @@ mod tests {
             .map(|&k| s.ray(k).unwrap().end_instance)
             .collect();
         assert_eq!(ends, vec![7, 7, StoredRay::ESCAPED]);
+        // Appending with values hands over each ray as stored: path and bounce set.
+        let mut added = Vec::new();
+        let mut stray = ray(8.0);
+        (stray.path, stray.bounce) = (99, 99);
+        s.append_rays_with_values(p, [stray, ray(9.0)], &mut added);
+        assert_eq!(added.len(), 2);
+        for (i, (k, r)) in added.iter().enumerate() {
+            assert_eq!(s.ray(*k).unwrap().to_bits(), r.to_bits());
+            assert_eq!((r.path, usize::from(r.bounce)), (p, 3 + i));
+        }
+        assert_eq!(&s.path(p).rays[3..], &[added[0].0, added[1].0]);
     }
 
     #[test]

@@ -53,9 +53,12 @@ const SPLIT_SAMPLE: usize = 256;
 /// lift), 3.31× and 2.7 % (block slide), 41.7× and 0.30 % (large room); splitting those
 /// of more than 1,024 when under a quarter of the sample met the box 2.06×, 4.2 %; 2.33×,
 /// 3.3 %; when under an eighth 2.33×, 3.1 %; 2.64×, 3.1 %; 3.37×, 3.2 %; 41.8×, 0.31 %:
-/// the Cornell box's leaves then stay whole or nearly (every ray is scanned, each once),
-/// and the large room's small box still splits its way down. (Splitting from 65,536
-/// references on, see [`BOX_SPLIT_FACTOR`], gives the same.)
+/// the Cornell box's map then stays one or two leaves (every ray is scanned once or
+/// twice), and the large room's small box still splits its way down. Splitting from
+/// 65,536 references on (see [`BOX_SPLIT_FACTOR`]) with this rule, measured on a later
+/// build (with the four-lane ownership test, the any-hit exact tests and the patch
+/// taking the reshoot's values), gave 2.48×, 1.8 %; 2.63×, 2.4 %; 3.60×, 2.2 %; 40.9×,
+/// 0.22 %.
 const SPLIT_MET_FRACTION: usize = 8;
 
 /// Stack-entry flag: the node's padded box lies inside the query box.
@@ -161,7 +164,12 @@ fn box_search<A: Access>(
         if inside {
             scratch.stats.nodes_visited += 1;
         } else {
-            let min_refs = box_split_min_refs(acc.map(), i, aabb);
+            // A frozen traversal splits nothing: no need to sample.
+            let min_refs = if A::REFINES {
+                box_split_min_refs(acc.map(), i, aabb)
+            } else {
+                usize::MAX
+            };
             acc.enter_coarse(store, i, &mut scratch.stats, min_refs);
         }
         let map = acc.map();

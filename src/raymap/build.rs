@@ -39,6 +39,8 @@ use crate::paths::PathStore;
 
 /// How a traversal enters nodes: [`Lazy`] refines and stamps, [`Frozen`] only reads.
 pub(crate) trait Access {
+    /// True when [`Access::enter`] may split nodes.
+    const REFINES: bool;
     /// The map being traversed.
     fn map(&self) -> &RayMap;
     /// Called before the traversal reads node `i`; may split it.
@@ -51,6 +53,8 @@ pub(crate) trait Access {
 pub(crate) struct Frozen<'a>(pub &'a RayMap);
 
 impl Access for Frozen<'_> {
+    const REFINES: bool = false;
+
     #[inline]
     fn map(&self) -> &RayMap {
         self.0
@@ -79,6 +83,8 @@ impl<'a> Lazy<'a> {
 }
 
 impl Access for Lazy<'_> {
+    const REFINES: bool = true;
+
     #[inline]
     fn map(&self) -> &RayMap {
         self.0
