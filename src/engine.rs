@@ -565,8 +565,7 @@ impl Engine {
             .unwrap_or_else(PoisonError::into_inner);
         match (&delta, cache.as_mut()) {
             (StoreDelta::Replaced(r), Some(c))
-                if (r.removed.len() + r.added.len()) * CACHE_REBUILD_FRACTION
-                    <= self.store.ray_count() =>
+                if r.replaced() * CACHE_REBUILD_FRACTION <= self.store.ray_count() =>
             {
                 c.patch(&self.store, &r.removed, &r.added);
             }

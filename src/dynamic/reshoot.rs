@@ -40,6 +40,15 @@ pub struct Reshot {
     pub added: Vec<(RayKey, StoredRay)>,
 }
 
+impl Reshot {
+    /// Rays replaced: removed plus added (what an index over the store must take out and
+    /// put in).
+    #[must_use]
+    pub fn replaced(&self) -> usize {
+        self.removed.len() + self.added.len()
+    }
+}
+
 /// One path to reshoot: from bounce `cut` on, continuing from the kept ray `prefix`
 /// (`None`: the whole path, light included).
 struct Job {

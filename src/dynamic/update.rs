@@ -19,9 +19,10 @@ use crate::scene::LightSet;
 /// The ray map is started afresh instead of patched when the rays replaced (removed plus
 /// added) are more than this fraction of the rays stored after the update. A patch
 /// filters the leaves the removed rays reach and appends the new references, a fresh map
-/// copies every ray's segment out of the store; where most rays are replaced the box-query
-/// map's leaves are mostly reached, and on the Cornell box it is one or two leaves (see
-/// `raymap/box_query.rs`), filtered whole. Measured on the block lift (frames 20–61, two runs each, 100,000 paths): the
+/// copies every ray's segment out of the store; where most rays are replaced the
+/// box-query map's leaves are mostly reached, and on the Cornell box it is one or two
+/// leaves (see `raymap/box_query.rs`), filtered whole. Measured on the block lift (frames
+/// 20–61, two runs each, 100,000 paths): the
 /// map phase at 22–30 % of the paths affected took 7.8 ms patched against 12.2 ms
 /// started afresh, at 30–40 % 9.2 against 12.7 ms, at 40–50 % 13.0 against 12.7 ms and at
 /// 50–62 % 13.6 against 12.5 ms; replacing 4/5 of the rays is about 38 % of its paths.
@@ -277,8 +278,8 @@ pub fn update(
     // the scene grew out of its root box (rays outside it are not indexed).
     let t = Instant::now();
     let grown = root_box_holding(map, prepared.scene.bounds());
-    let churn = reshot.removed.len() + reshot.added.len();
-    if grown.is_none() && churn * REBUILD_DENOMINATOR <= store.ray_count() * REBUILD_NUMERATOR {
+    let replaced = reshot.replaced();
+    if grown.is_none() && replaced * REBUILD_DENOMINATOR <= store.ray_count() * REBUILD_NUMERATOR {
         map.patch_rays(store, &reshot.removed, &reshot.added);
     } else {
         let root = grown.unwrap_or(map.bounds());

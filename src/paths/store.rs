@@ -183,7 +183,8 @@ impl PathStore {
     }
 
     /// Appends `rays` to path `i`, numbering their bounces on from its last ray, and hands
-    /// each new key (with the ray as stored) to `new_key`. The path's key list grows once, by the rays' size hint.
+    /// each new key (with the ray as stored) to `new_key`. The path's key list grows once,
+    /// by the rays' size hint.
     fn append_each(
         &mut self,
         i: u32,

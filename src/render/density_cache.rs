@@ -5,10 +5,10 @@
 //! the rays of bounce ≥ 1 that are not caustic, one over the caustic rays) along the
 //! camera's visible points. An [`crate::Engine`] keeps both trees over its own store
 //! between frames and patches them with the rays each update replaced
-//! ([`RayMap::patch_rays`]), so the next render reuses the refinement. Answers — and so images
-//! — equal those of maps built afresh over the same rays: the trees index exactly the
-//! rays a fresh subset would, over the same root box, and kNN answers are ordered without
-//! reference to keys (see `raymap/knn.rs`).
+//! ([`RayMap::patch_rays`]), so the next render reuses the refinement. Answers — and so
+//! images — equal those of maps built afresh over the same rays: the trees index exactly
+//! the rays a fresh subset would, over the same root box, and kNN answers are ordered
+//! without reference to keys (see `raymap/knn.rs`).
 
 use std::sync::Arc;
 use std::time::Instant;
