@@ -41,11 +41,18 @@ fn main() -> ExitCode {
 }
 
 /// The error and its causes on one line, leaving out causes whose text the message already
-/// contains (the library's errors quote their source).
+/// contains (the library's errors quote their source). Line breaks inside a message (some
+/// decoders end theirs with one) become spaces.
 fn one_line(e: &anyhow::Error) -> String {
     let mut msg = String::new();
     for cause in e.chain() {
-        let text = cause.to_string();
+        let text = cause
+            .to_string()
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+            .join(" ");
         if msg.contains(&text) {
             continue;
         }

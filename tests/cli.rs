@@ -880,3 +880,90 @@ fn output_under_a_file_scene_index_and_negative_counts() {
     }
     no_files_but(dir.path(), &["afile"]);
 }
+
+#[test]
+fn buffers_outside_the_scene_folder_need_the_asset_root() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene_dir = dir.path().join("scene");
+    std::fs::create_dir(&scene_dir).unwrap();
+    // The scene's buffer moved to a file beside the scene's folder.
+    let mut bytes = Vec::new();
+    let p = tiny_gltf(&scene_dir, "s.gltf", |v| {
+        let uri = v["buffers"][0]["uri"].as_str().unwrap().to_owned();
+        let payload = uri.split_once(";base64,").unwrap().1;
+        bytes = decode_base64(payload);
+        v["buffers"][0]["uri"] = "../data/s.bin".into();
+    });
+    std::fs::create_dir(dir.path().join("data")).unwrap();
+    std::fs::write(dir.path().join("data/s.bin"), &bytes).unwrap();
+    let scene = p.to_str().unwrap();
+    let o = raymap(&["info", scene]);
+    assert_user_error(&o, "`../data/s.bin`");
+    let e = stderr(&o);
+    assert!(e.contains("--asset-root") && e.contains("outside"), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
+    // Named as the asset root, the folder is read: by info and by render alike.
+    let root = dir.path().to_str().unwrap();
+    let o = raymap(&["info", scene, "--asset-root", root, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("x.png");
+    let o = raymap(&[
+        "render",
+        scene,
+        "--asset-root",
+        root,
+        "--width",
+        "8",
+        "--spp",
+        "1",
+        "--photons",
+        "200",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // An asset root that does not exist, and a load limit the file exceeds.
+    let o = raymap(&["info", scene, "--asset-root", "/nonexistent-folder"]);
+    assert!(!o.status.success() && stderr(&o).contains("asset root"));
+    let o = raymap(&[
+        "info",
+        scene,
+        "--asset-root",
+        root,
+        "--max-load-bytes",
+        "100",
+    ]);
+    assert_user_error(&o, "--max-load-bytes");
+    let o = raymap(&["info", scene, "--max-load-bytes", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-load-bytes"));
+}
+
+#[test]
+fn a_scale_that_overflows_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = tiny_gltf(dir.path(), "s.gltf", |v| {
+        v["nodes"][0]["scale"] = serde_json::json!([3e38, 3e38, 3e38])
+    });
+    let out = dir.path().join("x.png");
+    let o = raymap(&["render", p.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_user_error(&o, "floor");
+    no_files_but(dir.path(), &["s.gltf"]);
+}
+
+fn decode_base64(s: &str) -> Vec<u8> {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = Vec::new();
+    let (mut acc, mut bits) = (0u32, 0);
+    for c in s.bytes().filter(|&c| c != b'=') {
+        let v = A.iter().position(|&a| a == c).unwrap() as u32;
+        acc = (acc << 6) | v;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+            acc &= (1 << bits) - 1;
+        }
+    }
+    out
+}

@@ -593,12 +593,25 @@ fn two_scenes_and_scene_option() {
     assert_eq!(s.info.bounds_min, [-5.0, 0.0, 0.0]);
     assert_eq!(s.info.bounds_max, [6.0, 1.0, 0.0]);
     // An explicit scene.
-    let s = load_scene(&path, &LoadOptions { scene: Some(0) }).unwrap();
+    let s = load_scene(
+        &path,
+        &LoadOptions {
+            scene: Some(0),
+            ..LoadOptions::default()
+        },
+    )
+    .unwrap();
     assert_eq!(s.info.scene_index, 0);
     assert_eq!(s.instances.len(), 1);
     assert_eq!(s.instances[0].name, "a");
     // A scene that does not exist: the caller's setting is the problem, not the file.
-    let (e, m) = message(load_scene(&path, &LoadOptions { scene: Some(2) }));
+    let (e, m) = message(load_scene(
+        &path,
+        &LoadOptions {
+            scene: Some(2),
+            ..LoadOptions::default()
+        },
+    ));
     assert!(matches!(e, Error::InvalidSetting(_)), "{m}");
     assert!(m.contains("scene 2") && m.contains("2 scenes"), "{m}");
 }
@@ -1304,23 +1317,55 @@ fn node_cycles_are_rejected() {
 }
 
 #[test]
-fn nodes_placed_more_than_once_are_warned_about() {
+fn nodes_must_form_strict_trees() {
     let (_, mut doc) = triangle_gltf();
-    // Node 2 under both 0 and 1; node 0 also listed twice among the roots.
+    // Node 2 under both 0 and 1.
     doc["nodes"] = json!([
         {"children": [2]},
         {"children": [2], "translation": [5, 0, 0]},
         {"name": "shared", "mesh": 0},
     ]);
-    doc["scenes"][0]["nodes"] = json!([0, 1, 0]);
-    let s = load_doc(&doc).unwrap();
-    assert_eq!(s.instances.len(), 3, "placed once per occurrence");
-    let w = s.info.warnings.join("\n");
+    doc["scenes"][0]["nodes"] = json!([0, 1]);
+    let (_, m) = message(load_doc(&doc));
     assert!(
-        w.contains("node 2 (`shared`) is the child of 2 nodes"),
-        "{w}"
+        m.contains("node 2 (`shared`) is the child of 2 nodes") && m.contains("strict trees"),
+        "{m}"
     );
-    assert!(w.contains("node 0 is listed more than once"), "{w}");
+    // A root listed twice, and a root that is also a child.
+    doc["nodes"] = json!([{"children": [1]}, {"name": "shared", "mesh": 0}]);
+    doc["scenes"][0]["nodes"] = json!([0, 0]);
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("node 0 is listed more than once"), "{m}");
+    doc["scenes"][0]["nodes"] = json!([0, 1]);
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("also a child"), "{m}");
+}
+
+/// A graph of a few hundred bytes in which every node lists the next level's nodes as
+/// children would place 2^depth instances; it is refused before anything is placed.
+#[test]
+fn a_node_graph_cannot_expand_exponentially() {
+    let (_, mut doc) = triangle_gltf();
+    let levels = 24;
+    let mut nodes = Vec::new();
+    for level in 0..levels {
+        let children = if level + 1 < levels {
+            json!([2 * (level + 1), 2 * (level + 1) + 1])
+        } else {
+            json!(null)
+        };
+        for _ in 0..2 {
+            let mut n = json!({"mesh": 0});
+            if !children.is_null() {
+                n["children"] = children.clone();
+            }
+            nodes.push(n);
+        }
+    }
+    doc["nodes"] = json!(nodes);
+    doc["scenes"][0]["nodes"] = json!([0, 1]);
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("strict trees"), "{m}");
 }
 
 #[test]
@@ -1444,4 +1489,331 @@ fn mutated_json_fields_never_panic() {
         }
     }
     assert!(failures > 0 && leaves.len() > 50, "{} leaves", leaves.len());
+}
+
+// ---------------------------------------------------------------------------------------
+// Hostile input: resource limits, file access, overflowing transforms.
+// ---------------------------------------------------------------------------------------
+
+/// Loads `path` on a thread and fails the test when it takes more than `seconds` (a hang
+/// must fail the test, not stall the suite).
+fn load_within(path: &Path, opts: LoadOptions, seconds: u64) -> raymap::Result<Scene> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let path = path.to_path_buf();
+    std::thread::spawn(move || {
+        let _ = tx.send(load_scene(&path, &opts));
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(seconds))
+        .expect("the load did not finish in time")
+}
+
+#[test]
+fn a_scale_that_overflows_is_refused() {
+    let (_, mut doc) = triangle_gltf();
+    for scale in [3e38f32, 1e20] {
+        doc["nodes"][0]["scale"] = json!([scale, scale, scale]);
+        let (e, m) = message(load_doc(&doc));
+        assert!(matches!(e, Error::InvalidScene { .. }), "{m}");
+        assert!(m.contains("tri_node") && m.contains("too large"), "{m}");
+    }
+    // A finite determinant with positions beyond what f32 arithmetic can square.
+    doc["nodes"][0]["scale"] = json!([1e17, 1e17, 1e-17]);
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("tri_node") && m.contains("beyond"), "{m}");
+    doc["nodes"][0]["scale"] = json!([1.0, 1.0, 1.0]);
+    doc["nodes"][0]["translation"] = json!([1e30, 0.0, 0.0]);
+    let (_, m) = message(load_doc(&doc));
+    assert!(m.contains("from the origin"), "{m}");
+    // Large but sane scenes still load.
+    doc["nodes"][0]["translation"] = json!([1e9, 0.0, 0.0]);
+    doc["nodes"][0]["scale"] = json!([1e6, 1e6, 1e6]);
+    let s = load_doc(&doc).unwrap();
+    assert!(s.info.bounds_max.iter().all(|v| v.is_finite()));
+}
+
+/// One bufferless sparse accessor of `count` VEC3 elements, used as POSITION by
+/// `primitives` primitives of one mesh.
+fn shared_sparse_doc(count: usize, primitives: usize) -> Value {
+    let mut b = Builder::default();
+    let sparse_idx = b.view(&[1u8], None);
+    let sparse_val = b.view(&f32_bytes(&[1.0, 0.0, 0.0]), None);
+    let pos = b.accessor(
+        json!({"componentType": FLOAT, "count": count, "type": "VEC3",
+        "min": [0, 0, 0], "max": [1, 0, 0],
+        "sparse": {"count": 1, "indices": {"bufferView": sparse_idx, "componentType": U8},
+                   "values": {"bufferView": sparse_val}}}),
+    );
+    let prims: Vec<Value> = (0..primitives)
+        .map(|_| json!({"attributes": {"POSITION": pos}}))
+        .collect();
+    b.gltf(json!({
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": prims}],
+    }))
+}
+
+#[test]
+fn decoded_bytes_are_limited_per_file() {
+    // Each decode is small; their sum is over the limit.
+    let doc = shared_sparse_doc(1 << 16, 30);
+    let f = Files::new();
+    let path = f.json("t.gltf", &doc);
+    let opts = LoadOptions {
+        limits: raymap::load::LoadLimits {
+            max_decoded_bytes: 8 << 20,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (e, m) = message(load_scene(&path, &opts));
+    assert!(matches!(e, Error::InvalidScene { .. }), "{m}");
+    assert!(
+        m.contains("accessor 0") && m.contains("--max-load-bytes"),
+        "{m}"
+    );
+    // Within the limit, the same file loads.
+    let opts = LoadOptions {
+        limits: raymap::load::LoadLimits {
+            max_decoded_bytes: 64 << 20,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    load_scene(&path, &opts).unwrap();
+    // With the default limits, one accessor of 2^28 elements is refused before it is
+    // allocated (3 GiB of positions from a few hundred bytes).
+    let doc = shared_sparse_doc(1 << 28, 1);
+    let path = f.json("big.gltf", &doc);
+    let (_, m) = message(load_within(&path, LoadOptions::default(), 10));
+    assert!(m.contains("load limit"), "{m}");
+}
+
+/// CRC-32 (IEEE) of `bytes`, as PNG chunks carry it.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// A PNG whose header claims `width × height` grey texels and whose data is cut short: a
+/// decoder that trusted the header would allocate the whole image first.
+fn png_claiming(width: u32, height: u32) -> Vec<u8> {
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let chunk = |png: &mut Vec<u8>, kind: &[u8], data: &[u8]| {
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        png.extend_from_slice(&body);
+        png.extend_from_slice(&crc32(&body).to_be_bytes());
+    };
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&width.to_be_bytes());
+    ihdr.extend_from_slice(&height.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+    chunk(&mut png, b"IHDR", &ihdr);
+    // A zlib stream of a few zero rows.
+    chunk(&mut png, b"IDAT", &[0x78, 0x9c, 0x63, 0x60, 0x00, 0x00]);
+    chunk(&mut png, b"IEND", &[]);
+    png
+}
+
+fn textured_doc(images: Value) -> (Builder, Value) {
+    let mut b = Builder::default();
+    let mut doc = triangle_doc(&mut b);
+    let uv = b.vec2(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
+    doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(uv);
+    doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    doc["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+    doc["textures"] = json!([{"source": 0}]);
+    doc["images"] = images;
+    (b, doc)
+}
+
+#[test]
+fn texture_sizes_are_checked_before_decoding() {
+    let f = Files::new();
+    // 13,000² texels claimed by a file of a hundred bytes.
+    f.write("bomb.png", &png_claiming(13_000, 13_000));
+    let (b, doc) = textured_doc(json!([{"uri": "bomb.png"}]));
+    let path = f.json("t.gltf", &b.gltf(doc));
+    let (_, m) = message(load_within(&path, LoadOptions::default(), 10));
+    assert!(
+        m.contains("13000 × 13000") && m.contains("--max-texels"),
+        "{m}"
+    );
+    // A real image over a lowered limit, and the byte budget spent by its texels.
+    let png = f.dir.path().join("real.png");
+    image::GrayImage::new(300, 200).save(&png).unwrap();
+    let (b, doc) = textured_doc(json!([{"uri": "real.png"}]));
+    let path = f.json("r.gltf", &b.gltf(doc));
+    let limits = |max_texels, max_decoded_bytes| LoadOptions {
+        limits: raymap::load::LoadLimits {
+            max_texels,
+            max_decoded_bytes,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (_, m) = message(load_scene(&path, &limits(50_000, 1 << 30)));
+    assert!(m.contains("60000 texels"), "{m}");
+    let (_, m) = message(load_scene(&path, &limits(1 << 26, 300 * 200 * 12)));
+    assert!(m.contains("--max-load-bytes"), "{m}");
+    let s = load_scene(&path, &limits(60_000, 1 << 20)).unwrap();
+    assert_eq!((s.textures[0].width, s.textures[0].height), (300, 200));
+    // An undecodable image gives a one-line error.
+    f.write("junk.png", b"\x89PNG\r\n\x1a\nnot really");
+    let (b, doc) = textured_doc(json!([{"uri": "junk.png"}]));
+    let path = f.json("j.gltf", &b.gltf(doc));
+    let (_, m) = message(load(&path));
+    assert!(m.contains("junk.png") || m.contains("image 0"), "{m}");
+    assert!(!m.contains('\n'), "{m:?}");
+}
+
+#[test]
+fn instances_and_triangles_are_limited() {
+    let (_, mut doc) = triangle_gltf();
+    let nodes: Vec<Value> = (0..10)
+        .map(|i| json!({"mesh": 0, "translation": [i, 0, 0]}))
+        .collect();
+    doc["nodes"] = json!(nodes);
+    doc["scenes"][0]["nodes"] = json!((0..10).collect::<Vec<_>>());
+    let f = Files::new();
+    let path = f.json("t.gltf", &doc);
+    let with = |max_instances, max_triangles| LoadOptions {
+        limits: raymap::load::LoadLimits {
+            max_instances,
+            max_triangles,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert_eq!(load_scene(&path, &with(10, 1)).unwrap().instances.len(), 10);
+    let (_, m) = message(load_scene(&path, &with(9, 1)));
+    assert!(
+        m.contains("more than 9 mesh instances") && m.contains("--max-instances"),
+        "{m}"
+    );
+    let (_, m) = message(load_scene(&path, &with(10, 0)));
+    assert!(m.contains("--max-triangles"), "{m}");
+}
+
+/// A scene in `dir/scene/` whose buffer 0 is the file `uri` names, and the file it would
+/// read: `dir/secret.bin` outside the scene's folder holds the triangle's buffer.
+struct Outside {
+    dir: tempfile::TempDir,
+    doc: Value,
+    bin: Vec<u8>,
+}
+
+impl Outside {
+    fn new() -> Self {
+        let (b, doc) = triangle_gltf();
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("scene")).unwrap();
+        std::fs::write(dir.path().join("secret.bin"), &b.bin).unwrap();
+        Outside {
+            dir,
+            doc,
+            bin: b.bin,
+        }
+    }
+
+    fn scene_dir(&self) -> PathBuf {
+        self.dir.path().join("scene")
+    }
+
+    /// Writes the scene with buffer 0 at `uri`, and loads it with `opts`.
+    fn load(&self, uri: &str, opts: LoadOptions) -> raymap::Result<Scene> {
+        let mut doc = self.doc.clone();
+        doc["buffers"][0]["uri"] = json!(uri);
+        let path = self.scene_dir().join("t.gltf");
+        std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+        load_within(&path, opts, 10)
+    }
+}
+
+#[test]
+fn only_files_inside_the_scene_folder_are_read() {
+    let o = Outside::new();
+    let secret = o.dir.path().join("secret.bin");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&secret, o.scene_dir().join("link.bin")).unwrap();
+    let absolute = secret.display().to_string();
+    let file_uri = format!("file://{absolute}");
+    let mut hostile = vec![
+        "../secret.bin",
+        "%2e%2e/secret.bin",
+        "..%2Fsecret.bin",
+        "sub/../../secret.bin",
+        absolute.as_str(),
+        file_uri.as_str(),
+        "/etc/passwd",
+        "/proc/self/status",
+        "/dev/zero",
+    ];
+    if cfg!(unix) {
+        hostile.push("link.bin");
+    }
+    for uri in hostile {
+        let (e, m) = message(o.load(uri, LoadOptions::default()));
+        assert!(matches!(e, Error::Buffer { .. }), "{uri}: {m}");
+        assert!(
+            m.contains(&format!("`{uri}`")),
+            "the error names the URI: {m}"
+        );
+        assert!(m.contains("--asset-root"), "and the option: {m}");
+    }
+    // Inside the folder, by a relative path through a subfolder, it loads.
+    std::fs::create_dir(o.scene_dir().join("sub")).unwrap();
+    std::fs::write(o.scene_dir().join("sub/in.bin"), &o.bin).unwrap();
+    assert!(o.load("sub/../sub/in.bin", LoadOptions::default()).is_ok());
+    // --asset-root allows the folder it names, relative URIs only.
+    let wide = LoadOptions {
+        asset_root: Some(o.dir.path().to_path_buf()),
+        ..Default::default()
+    };
+    assert!(o.load("../secret.bin", wide.clone()).is_ok());
+    assert!(o.load("link.bin", wide.clone()).is_ok() || !cfg!(unix));
+    let (_, m) = message(o.load(&absolute, wide.clone()));
+    assert!(m.contains("absolute"), "{m}");
+    let (_, m) = message(o.load("/etc/passwd", wide));
+    assert!(m.contains("absolute"), "{m}");
+}
+
+#[cfg(unix)]
+#[test]
+fn special_files_are_not_read() {
+    let o = Outside::new();
+    let fifo = o.scene_dir().join("fifo.bin");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+    if made.is_ok_and(|s| s.success()) {
+        let (_, m) = message(o.load("fifo.bin", LoadOptions::default()));
+        assert!(m.contains("not a regular file"), "{m}");
+    } else {
+        println!("skipped: mkfifo is not available");
+    }
+    std::fs::create_dir(o.scene_dir().join("folder.bin")).unwrap();
+    let (_, m) = message(o.load("folder.bin", LoadOptions::default()));
+    assert!(m.contains("not a regular file"), "{m}");
+    // /dev/zero through a symbolic link is outside the folder.
+    std::os::unix::fs::symlink("/dev/zero", o.scene_dir().join("zero.bin")).unwrap();
+    let (_, m) = message(o.load("zero.bin", LoadOptions::default()));
+    assert!(m.contains("outside"), "{m}");
+    // The scene file itself must be a regular file.
+    let (_, m) = message(load_within(
+        Path::new("/dev/zero"),
+        LoadOptions::default(),
+        10,
+    ));
+    assert!(m.contains("not a regular file"), "{m}");
 }

@@ -39,6 +39,9 @@ pub struct Animation {
     warnings: Vec<String>,
 }
 
+/// Largest animation file read, bytes (256 MiB: millions of keys).
+pub const MAX_ANIMATION_FILE_BYTES: u64 = 1 << 28;
+
 impl Animation {
     /// Builds an animation from resolved tracks; two tracks driving the same property are
     /// an error (reported against `path`).
@@ -94,10 +97,23 @@ impl Animation {
     /// material or camera names, unsorted or duplicate key times, values of the wrong
     /// length, non-finite values, or two tracks driving the same property.
     pub fn load_file(path: &Path, scene: &Scene) -> Result<Animation> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        let animation_error = |what: String| Error::Animation {
             path: path.to_path_buf(),
-            source,
-        })?;
+            what,
+        };
+        // Only a regular file is read (a FIFO would block, a device never end), and only
+        // up to a size no animation file needs.
+        let bytes = crate::load::read_regular_file(path, MAX_ANIMATION_FILE_BYTES).map_err(
+            |e| match e {
+                crate::load::ReadError::Io(source) => Error::Io {
+                    path: path.to_path_buf(),
+                    source,
+                },
+                other => animation_error(format!("cannot read the file: {other}")),
+            },
+        )?;
+        let text = String::from_utf8(bytes)
+            .map_err(|e| animation_error(format!("the file is not UTF-8 text: {e}")))?;
         Animation::from_json(&text, path, scene)
     }
 

@@ -7,7 +7,7 @@ use serde_json::json;
 
 use raymap::engine::{Engine, EngineSettings, RenderOptions};
 use raymap::image::{check_output_format, check_output_path, write_image};
-use raymap::load::{LoadOptions, load_scene};
+use raymap::load::load_scene;
 use raymap::photon::trace_photons;
 use raymap::raymap::RayMapSettings;
 use raymap::render::{DensitySource, PreparedScene, RenderSettings};
@@ -86,7 +86,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     let range = frames_arg(a.frames.as_deref())?;
 
     // Check every input and output before any tracing.
-    let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    let rest = load_scene(&a.scene_file, &s.load_options())?;
     // The loader's warnings once the animation is known to play: a glTF animation it warned
     // about is refused by the timeline in one line of its own.
     let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;

@@ -9,7 +9,7 @@ use raymap::baseline::{
     NeighbourSearch, PhotonMapKind, PhotonMapSearch, RayCache, RayCacheSettings, RayMapSearch,
 };
 use raymap::engine::{Engine, EngineSettings};
-use raymap::load::{LoadOptions, load_scene};
+use raymap::load::load_scene;
 use raymap::math::{Aabb, Vec3};
 use raymap::photon::trace_photons;
 use raymap::photon::trace_photons_with_stats;
@@ -166,7 +166,7 @@ fn timed_pass(
 
 fn queries(a: QueriesArgs) -> anyhow::Result<()> {
     let s = &a.shared;
-    let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    let scene = load_scene(&a.scene_file, &s.load_options())?;
     let height = s.height.unwrap_or(s.width);
     let camera = scene.camera_or_default(s.camera, s.width as f32 / height as f32)?;
     // Rays end exactly on surfaces but their plane crossings are computed by another
@@ -371,7 +371,7 @@ fn ms(since: Instant) -> f64 {
 fn update(a: UpdateArgs) -> anyhow::Result<()> {
     let s = &a.shared;
     let range = frames_arg(a.frames.as_deref())?;
-    let rest = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    let rest = load_scene(&a.scene_file, &s.load_options())?;
     let timeline = Timeline::new(&rest, a.animation.as_deref(), a.fps, range)?;
     timeline.check_poses(&rest, timeline.frames.clone())?;
     if timeline.frames.len() < 2 {

@@ -3,7 +3,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use raymap::load::{LoadOptions, load_scene};
+use raymap::load::load_scene;
+
+use super::load_args::LoadArgs;
 
 /// Arguments of `raymap info`.
 #[derive(Debug, Args)]
@@ -13,13 +15,16 @@ pub struct InfoArgs {
     /// glTF scene index [default: the file's default scene].
     #[arg(long, allow_negative_numbers = true)]
     scene: Option<usize>,
+    /// Which files loading may read, and how much it may take.
+    #[command(flatten)]
+    load: LoadArgs,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(a: InfoArgs) -> anyhow::Result<()> {
-    let scene = load_scene(&a.scene_file, &LoadOptions { scene: a.scene })?;
+    let scene = load_scene(&a.scene_file, &a.load.options(a.scene))?;
     let info = &scene.info;
     // What `--camera N` picks: the perspective cameras in the order the nodes place them.
     let camera_names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();

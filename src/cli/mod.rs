@@ -8,6 +8,7 @@ mod bench;
 mod compare;
 mod frames;
 mod info;
+mod load_args;
 mod options;
 mod progress;
 mod render;

@@ -1,5 +1,6 @@
 use clap::{Args, ValueEnum};
 
+use super::load_args::LoadArgs;
 use super::usage::usage_bail;
 
 /// How the image is computed.
@@ -84,6 +85,9 @@ pub struct SharedOptions {
     /// glTF scene index in the file [default: the file's default scene].
     #[arg(long, allow_negative_numbers = true)]
     pub scene: Option<usize>,
+    /// Which files loading may read, and how much it may take.
+    #[command(flatten)]
+    pub load: LoadArgs,
     /// Rendering algorithm.
     #[arg(long, value_enum, default_value_t = Integrator::Raymap)]
     pub integrator: Integrator,
@@ -167,6 +171,11 @@ pub fn default_extension(diagonal: f32) -> f32 {
 }
 
 impl SharedOptions {
+    /// The library's options for loading the scene.
+    pub fn load_options(&self) -> raymap::load::LoadOptions {
+        self.load.options(self.scene)
+    }
+
     /// The image height in pixels: `--height`, else the width over the camera's aspect
     /// ratio (`aspect_hint`, width / height), within the same limits as `--height`.
     pub fn image_height(&self, aspect_hint: Option<f32>) -> anyhow::Result<u32> {

@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Args;
 
 use raymap::image::{ToneMap, ToneMapOptions, write_image};
-use raymap::load::{LoadOptions, load_scene};
+use raymap::load::load_scene;
 use raymap::render::{
     DensityMaps, DensitySettings, DensitySource, PreparedScene, RenderSettings, RenderStats,
     render_density, render_image,
@@ -82,7 +82,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let s = &a.shared;
 
     let t0 = Instant::now();
-    let scene = load_scene(&a.scene_file, &LoadOptions { scene: s.scene })?;
+    let scene = load_scene(&a.scene_file, &s.load_options())?;
     for w in &scene.info.warnings {
         errln!("warning: {w}");
     }

@@ -5,18 +5,16 @@
 //! Accessors are decoded here rather than with the `gltf` crate's reader, which panics on
 //! unexpected component types and silently misreads bad sparse indices.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use gltf::json;
 use gltf::json::accessor::{ComponentType, Type};
 use gltf::json::validation::Checked;
 
+use super::file_access::{AssetAccess, ReadError, read_regular_file};
+use super::limits::ByteBudget;
 use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
-
-/// Upper bound on the elements of a bufferless sparse accessor (its size is not bounded by
-/// any buffer, so this guards the allocation).
-const MAX_BUFFERLESS_ELEMENTS: u64 = 1 << 24;
 
 /// The loaded buffers of one glTF file, each exactly `byteLength` bytes long, with every
 /// buffer view checked to lie inside its buffer.
@@ -25,55 +23,40 @@ pub(crate) struct BufferSet<'a> {
     path: &'a Path,
     root: &'a json::Root,
     data: Vec<Vec<u8>>,
+    /// What the load may still read and decode.
+    budget: &'a ByteBudget,
 }
 
-/// Reads the bytes behind `uri`: a base64 `data:` URI, or a file relative to `base`
-/// (percent-encoded). Errors are plain messages; the caller adds the context.
-pub(crate) fn read_uri(base: &Path, uri: &str) -> std::result::Result<Vec<u8>, String> {
+/// Reads the bytes behind `uri`: a base64 `data:` URI, or a file relative to the scene that
+/// `access` allows; the bytes are spent from `budget`. Errors are plain messages; the caller
+/// adds the context.
+pub(crate) fn read_uri(
+    access: &AssetAccess,
+    budget: &ByteBudget,
+    uri: &str,
+) -> std::result::Result<Vec<u8>, String> {
     // Decode embedded data.
     if let Some(rest) = uri.strip_prefix("data:") {
         let Some((_, payload)) = rest.split_once(";base64,") else {
             return Err("data URI is not base64-encoded (`;base64,` missing)".into());
         };
+        // The decoded size, from above: 3 bytes per 4 characters.
+        budget.spend(payload.len() as u64 / 4 * 3 + 3, "a data URI")?;
         return base64_decode(payload).map_err(|e| format!("invalid base64 in data URI: {e}"));
     }
-    // Read an external file relative to the glTF file.
-    let file = resolve_uri(base, uri)?;
-    std::fs::read(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))
-}
-
-/// The file an external (relative) URI names.
-pub(crate) fn resolve_uri(base: &Path, uri: &str) -> std::result::Result<PathBuf, String> {
-    let scheme = uri.split_once(':').map(|(s, _)| s);
-    // A one-letter "scheme" is a Windows drive letter, not a scheme.
-    if let Some(s) = scheme
-        && s.len() > 1
-        && !uri.contains('\\')
-    {
-        return Err(format!("unsupported URI scheme `{s}:` in `{uri}`"));
-    }
-    Ok(base.join(percent_decode(uri)))
-}
-
-/// Decodes `%XX` escapes; malformed escapes are kept literally.
-fn percent_decode(s: &str) -> String {
-    let bytes = s.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        let hex = |b: u8| (b as char).to_digit(16);
-        if bytes[i] == b'%'
-            && i + 2 < bytes.len()
-            && let (Some(h), Some(l)) = (hex(bytes[i + 1]), hex(bytes[i + 2]))
-        {
-            out.push((h * 16 + l) as u8);
-            i += 3;
-        } else {
-            out.push(bytes[i]);
-            i += 1;
-        }
-    }
-    String::from_utf8(out).unwrap_or_else(|_| s.to_owned())
+    // Read an external file the rule allows, within what the budget has left.
+    let file = access.resolve(uri)?;
+    let bytes = read_regular_file(&file, budget.left()).map_err(|e| {
+        let hint = match e {
+            ReadError::TooLarge { .. } => {
+                " (what is left of LoadLimits::max_decoded_bytes, --max-load-bytes)"
+            }
+            _ => "",
+        };
+        format!("cannot read `{uri}` ({}): {e}{hint}", file.display())
+    })?;
+    budget.spend(bytes.len() as u64, &format!("`{uri}`"))?;
+    Ok(bytes)
 }
 
 /// Decodes standard or URL-safe base64; padding is optional, ASCII whitespace ignored.
@@ -190,7 +173,8 @@ impl<'a> BufferSet<'a> {
     /// buffer view lies inside its buffer.
     pub(crate) fn load(
         path: &'a Path,
-        base: &Path,
+        access: &AssetAccess,
+        budget: &'a ByteBudget,
         root: &'a json::Root,
         mut blob: Option<Vec<u8>>,
     ) -> Result<Self> {
@@ -212,7 +196,7 @@ impl<'a> BufferSet<'a> {
                         "no `uri` (only buffer 0 may use the GLB chunk)".into(),
                     ));
                 }
-                Some(uri) => read_uri(base, uri).map_err(|m| err(index, m))?,
+                Some(uri) => read_uri(access, budget, uri).map_err(|m| err(index, m))?,
             };
             // Check the declared length against the data.
             let length = buffer.byte_length.0;
@@ -228,7 +212,12 @@ impl<'a> BufferSet<'a> {
             bytes.truncate(length as usize);
             data.push(bytes);
         }
-        let set = BufferSet { path, root, data };
+        let set = BufferSet {
+            path,
+            root,
+            data,
+            budget,
+        };
         // Check every buffer view range.
         for (vi, view) in root.buffer_views.iter().enumerate() {
             let bi = view.buffer.value();
@@ -341,11 +330,15 @@ impl<'a> BufferSet<'a> {
         if count == 0 {
             return Err(self.invalid(format!("{what}: count is 0 (glTF requires at least 1)")));
         }
-        if acc.buffer_view.is_none() && count > MAX_BUFFERLESS_ELEMENTS {
-            return Err(self.invalid(format!("{what}: count {count} is implausibly large")));
-        }
         let csize = component_size(ct);
         let elem = csize * n;
+        // The decoded numbers are spent before anything is allocated: a sparse accessor
+        // without a buffer view has no data to bound its count, and an accessor used by
+        // many primitives is decoded for each.
+        let decoded = count.saturating_mul((n * std::mem::size_of::<T>()) as u64);
+        self.budget
+            .spend(decoded, &format!("{what} ({count} elements)"))
+            .map_err(|m| self.invalid(m))?;
         // Check the dense base range (absent: zeros, allowed for sparse accessors).
         let dense = match acc.buffer_view {
             Some(vi) => {
@@ -564,26 +557,30 @@ mod tests {
     }
 
     #[test]
-    fn percent_decoding() {
-        assert_eq!(percent_decode("a%20b.bin"), "a b.bin");
-        assert_eq!(percent_decode("100%"), "100%");
-        assert_eq!(percent_decode("%zz"), "%zz");
-        assert_eq!(percent_decode("%FF"), "%FF");
-    }
-
-    #[test]
-    fn uri_schemes() {
-        let base = Path::new("/tmp/x");
+    fn data_uris_spend_the_budget() {
+        let dir = tempfile::tempdir().unwrap();
+        let access = AssetAccess::new(&dir.path().join("x.gltf"), None).unwrap();
+        let budget = ByteBudget::new(1 << 20);
         assert_eq!(
-            resolve_uri(base, "a.bin").unwrap(),
-            Path::new("/tmp/x/a.bin")
-        );
-        assert!(resolve_uri(base, "http://example.com/a.bin").is_err());
-        assert_eq!(
-            read_uri(base, "data:application/octet-stream;base64,AAEC").unwrap(),
+            read_uri(
+                &access,
+                &budget,
+                "data:application/octet-stream;base64,AAEC"
+            )
+            .unwrap(),
             [0, 1, 2]
         );
-        assert!(read_uri(base, "data:,abc").is_err());
+        assert!(budget.left() < 1 << 20);
+        assert!(read_uri(&access, &budget, "data:,abc").is_err());
+        assert!(read_uri(&access, &budget, "http://example.com/a.bin").is_err());
+        let small = ByteBudget::new(4);
+        let e = read_uri(
+            &access,
+            &small,
+            "data:application/octet-stream;base64,AAECAwQFBgc=",
+        )
+        .unwrap_err();
+        assert!(e.contains("load limit"), "{e}");
     }
 
     #[test]

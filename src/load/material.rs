@@ -113,7 +113,14 @@ pub(crate) fn load_materials(ctx: &mut Ctx<'_>) -> Result<(Vec<Material>, Vec<Te
     Ok((materials, textures))
 }
 
+/// Bytes a stored texel takes (three f32).
+const TEXEL_BYTES: u64 = std::mem::size_of::<Rgb>() as u64;
+
 /// Reads and decodes image `index` (PNG or JPEG), converting sRGB texels to linear RGB.
+///
+/// The header's size is checked against [`crate::load::LoadLimits::max_texels`] and the
+/// stored texels are spent from the load's byte budget before anything is decoded, so a
+/// small file that claims a huge image (a decompression bomb) costs nothing.
 fn decode_image(ctx: &Ctx<'_>, index: usize, user: &str) -> Result<Texture> {
     let image: &json::Image = ctx
         .root
@@ -129,27 +136,143 @@ fn decode_image(ctx: &Ctx<'_>, index: usize, user: &str) -> Result<Texture> {
     let bytes: &[u8] = match (&image.buffer_view, &image.uri) {
         (Some(view), _) => ctx.buffers.view(view.value())?.0,
         (None, Some(uri)) => {
-            owned =
-                data::read_uri(ctx.base, uri).map_err(|e| ctx.invalid(format!("{what}: {e}")))?;
+            owned = data::read_uri(ctx.access, ctx.budget, uri)
+                .map_err(|e| ctx.invalid(format!("{what}: {e}")))?;
             &owned
         }
         (None, None) => return Err(ctx.invalid(format!("{what} has neither uri nor bufferView"))),
     };
-    // Decode, then convert sRGB to linear (alpha is ignored).
-    let decoded = ::image::load_from_memory(bytes)
-        .map_err(|e| ctx.invalid(format!("{what}: cannot decode: {e}")))?;
-    let rgb = decoded.to_rgb32f();
-    let (width, height) = (rgb.width() as usize, rgb.height() as usize);
-    let texels = rgb
-        .pixels()
-        .map(|p| Rgb::new(p.0[0], p.0[1], p.0[2]).map(|c| srgb_to_linear(c.clamp(0.0, 1.0))))
-        .collect();
-    if width == 0 || height == 0 {
+    // Read the header's size and check it before decoding.
+    let decode_error = |e: ::image::ImageError| {
+        // The decoders' messages may end in a newline; the error is one line.
+        ctx.invalid(format!(
+            "{what}: cannot decode: {}",
+            e.to_string().trim_end()
+        ))
+    };
+    let reader = || {
+        ::image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| ctx.invalid(format!("{what}: cannot read: {e}")))
+    };
+    let (width, height) = reader()?.into_dimensions().map_err(decode_error)?;
+    let texels = u64::from(width) * u64::from(height);
+    if texels == 0 {
         return Err(ctx.invalid(format!("{what} is empty")));
     }
+    if texels > ctx.limits.max_texels {
+        return Err(ctx.invalid(format!(
+            "{what} is {width} × {height} = {texels} texels, more than the limit of {} \
+             (LoadLimits::max_texels, --max-texels)",
+            ctx.limits.max_texels
+        )));
+    }
+    ctx.budget
+        .spend(
+            texels * TEXEL_BYTES,
+            &format!("{what} ({width} × {height})"),
+        )
+        .map_err(|m| ctx.invalid(m))?;
+    // Decode, held to the size the header claimed (4 channels of f32 at most).
+    let mut limits = ::image::Limits::default();
+    limits.max_image_width = Some(width);
+    limits.max_image_height = Some(height);
+    limits.max_alloc = Some(texels * 16 + (1 << 20));
+    let mut reader = reader()?;
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(decode_error)?;
+    // Convert sRGB to linear (alpha is ignored). 8-bit images go through a table, without
+    // a float copy of the image; the values equal the float path's bit for bit.
+    let texels = if decoded.color().bytes_per_pixel() == decoded.color().channel_count() {
+        let table = eight_bit_table(decoded.color());
+        let rgb = decoded.into_rgb8();
+        rgb.pixels()
+            .map(|p| {
+                Rgb::new(
+                    table[p.0[0] as usize],
+                    table[p.0[1] as usize],
+                    table[p.0[2] as usize],
+                )
+            })
+            .collect()
+    } else {
+        let rgb = decoded.into_rgb32f();
+        rgb.pixels()
+            .map(|p| Rgb::new(p.0[0], p.0[1], p.0[2]).map(|c| srgb_to_linear(c.clamp(0.0, 1.0))))
+            .collect()
+    };
     Ok(Texture {
-        width,
-        height,
+        width: width as usize,
+        height: height as usize,
         texels,
     })
+}
+
+/// Linear values of the 256 sRGB-encoded 8-bit levels of an image of `color`, computed
+/// through the image crate's own float conversion from that layout (grey and colour
+/// layouts round differently), so that they equal the float path bit for bit.
+fn eight_bit_table(color: ::image::ColorType) -> [f32; 256] {
+    use ::image::{DynamicImage, ImageBuffer};
+    let ramp = match color {
+        ::image::ColorType::L8 => DynamicImage::ImageLuma8(ImageBuffer::from_fn(256, 1, |x, _| {
+            ::image::Luma([x as u8])
+        })),
+        ::image::ColorType::La8 => {
+            DynamicImage::ImageLumaA8(ImageBuffer::from_fn(256, 1, |x, _| {
+                ::image::LumaA([x as u8, 255])
+            }))
+        }
+        ::image::ColorType::Rgba8 => {
+            DynamicImage::ImageRgba8(ImageBuffer::from_fn(256, 1, |x, _| {
+                ::image::Rgba([x as u8, x as u8, x as u8, 255])
+            }))
+        }
+        _ => DynamicImage::ImageRgb8(ImageBuffer::from_fn(256, 1, |x, _| {
+            ::image::Rgb([x as u8; 3])
+        })),
+    };
+    let float = ramp.into_rgb32f();
+    std::array::from_fn(|v| srgb_to_linear(float.get_pixel(v as u32, 0).0[0].clamp(0.0, 1.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ::image::DynamicImage;
+
+    /// The table used for 8-bit images equals the float conversion for every level, in
+    /// every 8-bit layout and channel.
+    #[test]
+    fn eight_bit_table_matches_the_float_path() {
+        let level = |x: u32, c: u32| ((x * 7 + c * 85) % 256) as u8;
+        let rgb = ::image::RgbImage::from_fn(256, 1, |x, _| {
+            ::image::Rgb([level(x, 0), level(x, 1), level(x, 2)])
+        });
+        let images = [
+            DynamicImage::ImageRgb8(rgb.clone()),
+            DynamicImage::ImageRgba8(DynamicImage::ImageRgb8(rgb).to_rgba8()),
+            DynamicImage::ImageLuma8(::image::GrayImage::from_fn(256, 1, |x, _| {
+                ::image::Luma([x as u8])
+            })),
+            DynamicImage::ImageLumaA8(::image::GrayAlphaImage::from_fn(256, 1, |x, _| {
+                ::image::LumaA([x as u8, 9])
+            })),
+        ];
+        for image in images {
+            let table = eight_bit_table(image.color());
+            let eight = image.to_rgb8();
+            let float = image.to_rgb32f();
+            for (a, b) in eight.pixels().zip(float.pixels()) {
+                for c in 0..3 {
+                    assert_eq!(
+                        table[a.0[c] as usize].to_bits(),
+                        srgb_to_linear(b.0[c].clamp(0.0, 1.0)).to_bits(),
+                        "{:?} level {}",
+                        image.color(),
+                        a.0[c]
+                    );
+                }
+            }
+        }
+    }
 }

@@ -34,19 +34,29 @@
 mod animation;
 mod container;
 mod data;
+mod file_access;
+mod limits;
 mod material;
 mod mesh;
 mod nodes;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use gltf::json;
 
 pub use container::SUPPORTED_REQUIRED_EXTENSIONS;
+pub use limits::LoadLimits;
+
+pub(crate) use file_access::{ReadError, read_regular_file};
 
 use crate::error::{Error, Result};
 use crate::math::{Aabb, Vec3};
 use crate::scene::{Material, Scene, SceneInfo};
+
+/// Largest world-space coordinate accepted, metres. Beyond it squared distances and
+/// areas computed from positions would overflow f32 (the loader refuses such scenes
+/// rather than handing infinite bounds to the BVH and the photon tracer).
+pub const MAX_WORLD_COORDINATE: f32 = 1e15;
 
 /// How to load a file.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -54,14 +64,25 @@ pub struct LoadOptions {
     /// Index of the glTF scene to load; `None` loads the file's default scene (`scene`),
     /// else scene 0. An index the file does not have is [`Error::InvalidSetting`].
     pub scene: Option<usize>,
+    /// A folder whose files the scene's URIs may name, besides the scene's own folder
+    /// (`--asset-root`). By default only regular files inside the scene file's folder are
+    /// read, after `..` and symbolic links are resolved; absolute paths and URI schemes
+    /// other than `data:` are always refused.
+    pub asset_root: Option<PathBuf>,
+    /// What the load may take in memory and work.
+    pub limits: LoadLimits,
 }
 
 /// Shared state while loading one file.
 pub(crate) struct Ctx<'a> {
     /// The glTF file.
     pub path: &'a Path,
-    /// Directory that relative URIs are resolved against.
-    pub base: &'a Path,
+    /// Which files the file's URIs may name.
+    pub access: &'a file_access::AssetAccess,
+    /// What the load may still read and decode.
+    pub budget: &'a limits::ByteBudget,
+    /// The load's limits.
+    pub limits: &'a LoadLimits,
     /// The validated JSON tree.
     pub root: &'a json::Root,
     /// The file's buffers, views range-checked.
@@ -80,6 +101,27 @@ impl Ctx<'_> {
             path: self.path.to_path_buf(),
             what,
         }
+    }
+}
+
+/// The typed error for a failed read of the scene file itself.
+fn read_error(path: &Path, e: ReadError) -> Error {
+    match e {
+        ReadError::Io(source) => Error::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        ReadError::NotRegular => Error::InvalidScene {
+            path: path.to_path_buf(),
+            what: "cannot read the file: not a regular file".into(),
+        },
+        too_large @ ReadError::TooLarge { .. } => Error::InvalidScene {
+            path: path.to_path_buf(),
+            what: format!(
+                "cannot read the file: {too_large} (LoadLimits::max_decoded_bytes, \
+                 --max-load-bytes)"
+            ),
+        },
     }
 }
 
@@ -110,13 +152,18 @@ pub(crate) fn label(kind: &str, index: usize, name: Option<&str>) -> String {
 ///   element).
 pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
     // Read and parse the file.
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let budget = limits::ByteBudget::new(opts.limits.max_decoded_bytes);
+    let bytes = read_regular_file(path, budget.left()).map_err(|e| read_error(path, e))?;
+    budget
+        .spend(bytes.len() as u64, "the file")
+        .map_err(|what| Error::InvalidScene {
+            path: path.to_path_buf(),
+            what,
+        })?;
+    let access = file_access::AssetAccess::new(path, opts.asset_root.as_deref())
+        .map_err(|e| Error::InvalidSetting(format!("{}: {e}", path.display())))?;
     let container::Document { root, blob } = container::parse(path, &bytes)?;
     drop(bytes);
-    let base = path.parent().unwrap_or(Path::new("."));
     let mut warnings: Vec<String> = root
         .extensions_used
         .iter()
@@ -146,10 +193,12 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         });
     }
     // Load the buffers.
-    let buffers = data::BufferSet::load(path, base, &root, blob)?;
+    let buffers = data::BufferSet::load(path, &access, &budget, &root, blob)?;
     let mut ctx = Ctx {
         path,
-        base,
+        access: &access,
+        budget: &budget,
+        limits: &opts.limits,
         root: &root,
         buffers,
         warnings: Vec::new(),
@@ -181,10 +230,20 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         let mesh = &placed.meshes[inst.mesh as usize];
         for (t, &m) in mesh.triangles.iter().zip(&mesh.triangle_materials) {
             for &i in t {
-                bounds = bounds.grow(
-                    inst.world_from_object
-                        .transform_point3(mesh.positions[i as usize]),
-                );
+                let world = inst
+                    .world_from_object
+                    .transform_point3(mesh.positions[i as usize]);
+                // NaN (∞ − ∞ in the transform) is refused too: max_element skips it.
+                let reach = world.abs().max_element();
+                if !world.is_finite() || reach > MAX_WORLD_COORDINATE {
+                    return Err(ctx.invalid(format!(
+                        "node `{}`: world-space positions reach {reach:e} m, beyond the \
+                         ±{MAX_WORLD_COORDINATE:e} m raymap accepts (a transform or vertex \
+                         this large overflows f32 arithmetic)",
+                        inst.name
+                    )));
+                }
+                bounds = bounds.grow(world);
             }
             if materials[m as usize].is_emissive() {
                 emissive_triangles += 1;

@@ -8,7 +8,7 @@ use gltf::json::camera::Type as CameraType;
 use gltf::json::extensions::scene::khr_lights_punctual::{Light as GltfLight, Type as LightType};
 use gltf::json::validation::Checked;
 
-use super::{Ctx, label, mesh};
+use super::{Ctx, MAX_WORLD_COORDINATE, label, mesh};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::math::{Affine3A, Mat3, Mat4, Quat, Vec3};
@@ -20,9 +20,6 @@ use crate::scene::{
 /// Deepest node nesting accepted (guards the recursive walk's stack; cycles are found
 /// before it).
 pub(crate) const MAX_DEPTH: usize = 256;
-
-/// Most node visits accepted for one scene (a node may occur under several parents).
-const MAX_VISITS: usize = 1 << 22;
 
 /// Smallest |determinant| accepted for the world transform of a node with a mesh or camera.
 pub(crate) const MIN_DETERMINANT: f32 = 1e-12;
@@ -52,7 +49,8 @@ struct Walk<'p> {
     /// (glTF mesh, morph weight bits) → index into `placed.meshes`, or `None` when empty.
     mesh_cache: HashMap<(usize, Vec<u32>), Option<u32>>,
     default_material: u32,
-    visits: usize,
+    /// Triangles over the meshes built so far.
+    triangles: usize,
 }
 
 /// The local transform of a node as the file gives it: its matrix, or T, R, S.
@@ -133,7 +131,7 @@ pub(crate) fn place_scene(
         placed: &mut placed,
         mesh_cache: HashMap::new(),
         default_material,
-        visits: 0,
+        triangles: 0,
     };
     for n in &scene.nodes {
         visit(ctx, &mut walk, n.value(), None, Mat4::IDENTITY, 0)?;
@@ -156,33 +154,6 @@ fn check_hierarchy(ctx: &mut Ctx<'_>, roots: &[json::Index<json::Node>]) -> Resu
             }
         }
     }
-    for (i, &p) in parents.iter().enumerate().filter(|(_, p)| **p > 1) {
-        ctx.warnings.push(format!(
-            "{} is the child of {p} nodes (glTF nodes form trees); it is placed under each",
-            name(i)
-        ));
-    }
-    let mut listed = vec![0usize; nodes.len()];
-    for r in roots {
-        let i = r.value();
-        match listed.get_mut(i) {
-            Some(seen) => *seen += 1,
-            None => continue,
-        }
-        if listed[i] == 2 {
-            ctx.warnings.push(format!(
-                "{} is listed more than once among the scene's root nodes; it is placed each time",
-                name(i)
-            ));
-        }
-        if listed[i] == 1 && parents[i] > 0 {
-            ctx.warnings.push(format!(
-                "{} is a root node of the scene and also a child; it is placed as both",
-                name(i)
-            ));
-        }
-    }
-    // Depth-first colouring: meeting a node still on the path closes a cycle.
     #[derive(Clone, Copy, PartialEq)]
     enum Mark {
         New,
@@ -221,6 +192,36 @@ fn check_hierarchy(ctx: &mut Ctx<'_>, roots: &[json::Index<json::Node>]) -> Resu
             }
         }
     }
+    // glTF requires the hierarchy to be disjoint strict trees. A node under several
+    // parents would be placed once per path from a root, which a file of a few hundred
+    // bytes can make exponential; it is refused rather than expanded.
+    if let Some((i, &p)) = parents.iter().enumerate().find(|(_, p)| **p > 1) {
+        return Err(ctx.invalid(format!(
+            "{} is the child of {p} nodes; glTF nodes must form strict trees (one parent each)",
+            name(i)
+        )));
+    }
+    let mut listed = vec![false; nodes.len()];
+    for r in roots {
+        let i = r.value();
+        let Some(seen) = listed.get_mut(i) else {
+            continue;
+        };
+        if *seen {
+            return Err(ctx.invalid(format!(
+                "{} is listed more than once among the scene's root nodes",
+                name(i)
+            )));
+        }
+        *seen = true;
+        if parents[i] > 0 {
+            return Err(ctx.invalid(format!(
+                "{} is a root node of the scene and also a child of another node; glTF root \
+                 nodes must not have a parent",
+                name(i)
+            )));
+        }
+    }
     Ok(())
 }
 
@@ -247,12 +248,6 @@ fn visit(
             "{name}: the node hierarchy is deeper than {MAX_DEPTH} levels, the most raymap accepts"
         )));
     }
-    walk.visits += 1;
-    if walk.visits > MAX_VISITS {
-        return Err(ctx.invalid(format!(
-            "the scene has more than {MAX_VISITS} node occurrences"
-        )));
-    }
     // Compose the world transform: world = parent × local.
     let world = parent * local_transform(node);
     let world_affine = Affine3A::from_mat4(world);
@@ -262,10 +257,24 @@ fn visit(
         if !world.is_finite() {
             return Err(ctx.invalid(format!("{name} has a non-finite world transform")));
         }
-        let det = Mat3::from(world_affine.matrix3).determinant();
-        if (node.mesh.is_some() || node.camera.is_some()) && det.abs() < MIN_DETERMINANT {
+        let reach = world_affine.translation.abs().max_element();
+        if reach > MAX_WORLD_COORDINATE {
             return Err(ctx.invalid(format!(
-                "{name} has a singular world transform (determinant {det:e})"
+                "{name} is placed {reach:e} m from the origin, beyond the \
+                 ±{MAX_WORLD_COORDINATE:e} m raymap accepts"
+            )));
+        }
+        let det = Mat3::from(world_affine.matrix3).determinant();
+        if (node.mesh.is_some() || node.camera.is_some())
+            && !(det.abs() >= MIN_DETERMINANT && det.is_finite())
+        {
+            return Err(ctx.invalid(format!(
+                "{name} has a {} world transform (determinant {det:e})",
+                if det.is_finite() {
+                    "singular"
+                } else {
+                    "too large"
+                }
             )));
         }
     }
@@ -312,6 +321,19 @@ fn visit(
                     ));
                     None
                 } else {
+                    walk.triangles += built.triangles.len();
+                    if walk.triangles > ctx.limits.max_triangles {
+                        return Err(ctx.invalid(format!(
+                            "{}: the scene's meshes hold more than {} triangles, the limit \
+                             (LoadLimits::max_triangles, --max-triangles)",
+                            label(
+                                "mesh",
+                                mi,
+                                root.meshes.get(mi).and_then(|m| m.name.as_deref())
+                            ),
+                            ctx.limits.max_triangles
+                        )));
+                    }
                     walk.placed.meshes.push(built);
                     Some((walk.placed.meshes.len() - 1) as u32)
                 };
@@ -320,6 +342,13 @@ fn visit(
             }
         };
         if let Some(mesh) = mesh_index {
+            if walk.placed.instances.len() >= ctx.limits.max_instances {
+                return Err(ctx.invalid(format!(
+                    "{name}: the scene places more than {} mesh instances, the limit \
+                     (LoadLimits::max_instances, --max-instances)",
+                    ctx.limits.max_instances
+                )));
+            }
             walk.placed.graph.nodes[gi]
                 .instances
                 .push(walk.placed.instances.len());
