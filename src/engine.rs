@@ -35,7 +35,9 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::dynamic::validate::{check_light, check_material, check_mesh, check_transform};
+use crate::dynamic::validate::{
+    check_light, check_material, check_mesh, check_placement, check_transform,
+};
 use crate::dynamic::{ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes};
 use crate::error::{Error, Result};
 use crate::image::Image;
@@ -351,6 +353,11 @@ impl Engine {
     ) -> Result<()> {
         check_transform(&world_from_object)?;
         let i = self.object_index(object)?;
+        let scene = &self.prepared.scene;
+        check_placement(
+            &scene.meshes[scene.instances[i].mesh as usize],
+            &world_from_object,
+        )?;
         self.prepared.scene.instances[i].set_transform(world_from_object);
         self.edited = true;
         Ok(())
@@ -396,6 +403,10 @@ impl Engine {
                 (Some(mesh), scene.meshes.len() as u32)
             }
         };
+        let placed = push
+            .as_ref()
+            .unwrap_or_else(|| &scene.meshes[mesh_index as usize]);
+        check_placement(placed, &object.world_from_object)?;
         let scene = &mut self.prepared.scene;
         if let Some(m) = object.material {
             scene.materials.push(m);

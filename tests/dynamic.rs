@@ -388,6 +388,9 @@ fn bad_edits_are_refused_with_clear_errors() {
     let nan = Affine3A::from_translation(Vec3::new(f32::NAN, 0.0, 0.0));
     assert!(msg(engine.set_transform(ObjectRef::Index(0), nan).unwrap_err()).contains("finite"));
     assert!(msg(engine.set_transform(99, Affine3A::IDENTITY).unwrap_err()).contains("99"));
+    // Finite and invertible, but it carries the mesh beyond what f32 arithmetic holds.
+    let far = Affine3A::from_translation(Vec3::new(3e38, 0.0, 0.0));
+    assert!(msg(engine.set_transform(0, far).unwrap_err()).contains("beyond"));
     assert!(engine.set_material(99, Material::default()).is_err());
     let bad = Material {
         transmission: 2.0,

@@ -177,7 +177,9 @@ impl Timeline {
         rest: &Scene,
         frames: impl Iterator<Item = u32>,
     ) -> anyhow::Result<()> {
-        use raymap::dynamic::validate::{check_light, check_material, check_transform};
+        use raymap::dynamic::validate::{
+            check_light, check_material, check_placement, check_transform,
+        };
         let mut posed = rest.clone();
         for frame in frames {
             let time = self.time(frame);
@@ -185,6 +187,9 @@ impl Timeline {
             let at = || format!("frame {frame} (t = {time} s)");
             for inst in &posed.instances {
                 check_transform(&inst.world_from_object)
+                    .and_then(|()| {
+                        check_placement(&posed.meshes[inst.mesh as usize], &inst.world_from_object)
+                    })
                     .with_context(|| format!("{}: node {}", at(), inst.name))?;
             }
             for (i, l) in posed.punctual_lights.iter().enumerate() {

@@ -4,7 +4,7 @@
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::math::{Affine3A, Mat3};
-use crate::scene::{Light, Material, Mesh};
+use crate::scene::{Light, MAX_WORLD_COORDINATE, Material, Mesh};
 
 fn bad<T>(what: String) -> Result<T> {
     Err(Error::InvalidEdit(what))
@@ -33,6 +33,35 @@ pub fn check_transform(world_from_object: &Affine3A) -> Result<()> {
             "transform {:?} is singular (determinant {det})",
             world_from_object.to_cols_array()
         ));
+    }
+    Ok(())
+}
+
+/// Accepts `mesh` placed at `world_from_object` when every corner of its placed bounds is
+/// finite and within ±[`MAX_WORLD_COORDINATE`] metres, as the loader requires of loaded
+/// instances (a finite transform can still carry a mesh past what f32 arithmetic holds).
+///
+/// # Errors
+/// [`Error::InvalidEdit`] naming the mesh and how far it reaches.
+pub fn check_placement(mesh: &Mesh, world_from_object: &Affine3A) -> Result<()> {
+    let b = mesh.bounds;
+    if b.is_empty() {
+        return Ok(());
+    }
+    for i in 0..8 {
+        let corner = crate::math::Vec3::new(
+            if i & 1 == 0 { b.min.x } else { b.max.x },
+            if i & 2 == 0 { b.min.y } else { b.max.y },
+            if i & 4 == 0 { b.min.z } else { b.max.z },
+        );
+        let world = world_from_object.transform_point3(corner);
+        if !world.is_finite() || world.abs().max_element() > MAX_WORLD_COORDINATE {
+            return bad(format!(
+                "mesh `{}` placed there reaches {world:?} m, beyond the ±{MAX_WORLD_COORDINATE:e} \
+                 m a scene may span",
+                mesh.name
+            ));
+        }
     }
     Ok(())
 }
@@ -193,6 +222,20 @@ mod tests {
         assert!(check_transform(&nan).is_err());
         let tiny = Affine3A::from_scale(Vec3::splat(1e-20));
         assert!(check_transform(&tiny).is_err(), "determinant underflows");
+        let mut mesh = Mesh {
+            positions: vec![crate::math::Vec3::ZERO, crate::math::Vec3::X],
+            triangles: vec![[0, 1, 1]],
+            ..Mesh::default()
+        };
+        mesh.update_bounds();
+        let far = Affine3A::from_translation(crate::math::Vec3::new(3e38, 0.0, 0.0));
+        assert!(check_transform(&far).is_ok(), "finite and invertible");
+        assert!(
+            check_placement(&mesh, &far).is_err(),
+            "but the mesh reaches too far"
+        );
+        let near = Affine3A::from_translation(crate::math::Vec3::new(1e9, 0.0, 0.0));
+        assert!(check_placement(&mesh, &near).is_ok());
     }
 
     #[test]

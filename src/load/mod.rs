@@ -47,16 +47,13 @@ use gltf::json;
 pub use container::SUPPORTED_REQUIRED_EXTENSIONS;
 pub use limits::LoadLimits;
 
+pub use crate::scene::MAX_WORLD_COORDINATE;
+
 pub(crate) use file_access::{ReadError, read_regular_file};
 
 use crate::error::{Error, Result};
 use crate::math::{Aabb, Vec3};
 use crate::scene::{Material, Scene, SceneInfo};
-
-/// Largest world-space coordinate accepted, metres. Beyond it squared distances and
-/// areas computed from positions would overflow f32 (the loader refuses such scenes
-/// rather than handing infinite bounds to the BVH and the photon tracer).
-pub const MAX_WORLD_COORDINATE: f32 = 1e15;
 
 /// How to load a file.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

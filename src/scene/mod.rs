@@ -31,6 +31,11 @@ pub use mesh::Mesh;
 pub use stored_animation::{ChannelPath, Interpolation, StoredAnimation, StoredChannel};
 pub use texture::Texture;
 
+/// Largest world-space coordinate a scene may reach, metres. Beyond it squared distances
+/// and areas computed from positions overflow f32, so the loader refuses such files and
+/// the engine such edits, rather than handing infinite bounds to the BVH and the tracer.
+pub const MAX_WORLD_COORDINATE: f32 = 1e15;
+
 use crate::math::{Aabb, Affine3A, Vec3};
 
 /// A complete, validated scene.
