@@ -1575,7 +1575,7 @@ fn decoded_bytes_are_limited_per_file() {
     // Within the limit, the same file loads.
     let opts = LoadOptions {
         limits: raymap::load::LoadLimits {
-            max_decoded_bytes: 64 << 20,
+            max_decoded_bytes: 128 << 20,
             ..Default::default()
         },
         ..Default::default()

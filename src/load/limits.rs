@@ -12,8 +12,8 @@ use std::cell::Cell;
 pub struct LoadLimits {
     /// Bytes read and decoded for one file, summed: the file itself, its buffers (files
     /// and data URIs), every accessor as decoded (an accessor used by several primitives
-    /// counts each time it is decoded) and every texture as stored (12 bytes a texel).
-    /// Default 1 GiB.
+    /// counts each time it is decoded), the triangles built from the indices, the meshes
+    /// as stored, and every texture as stored (12 bytes a texel). Default 1 GiB.
     pub max_decoded_bytes: u64,
     /// Texels (width × height) of one image. Default 2²⁶ = 8192 × 8192.
     pub max_texels: u64,

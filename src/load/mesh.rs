@@ -65,6 +65,11 @@ fn attribute(prim: &json::mesh::Primitive, semantic: Semantic) -> Option<usize> 
         .map(|i| i.value())
 }
 
+/// Spends `bytes` of the load's budget on `what`.
+fn spend(ctx: &Ctx<'_>, bytes: u64, what: &str) -> Result<()> {
+    ctx.budget.spend(bytes, what).map_err(|m| ctx.invalid(m))
+}
+
 /// One primitive's vertex data, before merging.
 struct Part {
     positions: Vec<Vec3>,
@@ -194,7 +199,10 @@ fn read_part(
         Some(a) => ctx
             .buffers
             .read_indices(a.value(), &format!("indices of {what}"))?,
-        None => (0..n as u32).collect(),
+        None => {
+            spend(ctx, n as u64 * 4, &format!("the vertex list of {what}"))?;
+            (0..n as u32).collect()
+        }
     };
     if mode == Mode::Triangles && indices.len() % 3 != 0 {
         // Without an index accessor the vertices are the triangles' corners.
@@ -213,6 +221,16 @@ fn read_part(
             "{what}: index {i} (at position {k}) is out of range: the primitive has {n} vertices"
         )));
     }
+    // A strip or fan makes a triangle of every index: spend them before they are made.
+    let face_count = match mode {
+        Mode::Triangles => indices.len() / 3,
+        _ => indices.len().saturating_sub(2),
+    };
+    spend(
+        ctx,
+        face_count as u64 * 12,
+        &format!("the {face_count} triangles of {what}"),
+    )?;
     let triangles = faces(mode, &indices).unwrap_or_default();
     if triangles.is_empty() {
         return Ok(None);
@@ -255,6 +273,14 @@ fn merge(
             "{name} has {total} vertices, more than u32 indices allow"
         )));
     }
+    // The merged mesh is a second copy of its parts until they are dropped.
+    let vertex_bytes = 12 + if all_normals { 12 } else { 0 } + if any_uvs { 8 } else { 0 };
+    let triangle_count: usize = parts.iter().map(|p| p.triangles.len()).sum();
+    spend(
+        ctx,
+        total as u64 * vertex_bytes + triangle_count as u64 * 16,
+        &format!("{name} as stored ({total} vertices, {triangle_count} triangles)"),
+    )?;
     let mut mesh = Mesh {
         name: gmesh.name.clone().unwrap_or_else(|| format!("mesh_{mi}")),
         positions: Vec::with_capacity(total),
