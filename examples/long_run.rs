@@ -8,8 +8,8 @@
 //! cargo run --release --example long_run -- [PHOTONS] [FRAMES] [BUDGET_MIB]
 //! ```
 //!
-//! Defaults: 20 000 photon paths, 1000 frames, no memory budget for the ray map (with
-//! one, least recently used subtrees are collapsed to keep the map within it). The store is compared with a full retrace
+//! Defaults: 20 000 photon paths, 1000 frames, the ray map's default budget (with a
+//! smaller one, least recently used subtrees are collapsed to keep the map within it). The store is compared with a full retrace
 //! at frames 1, 10, 100 and every 100th after; any difference ends the run with an error.
 
 use std::alloc::{GlobalAlloc, Layout, System};

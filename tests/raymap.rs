@@ -13,8 +13,8 @@ use raymap::color::Rgb;
 use raymap::math::Aabb;
 use raymap::paths::{PathStore, RayFlags, RayKey, StoredRay};
 use raymap::raymap::{
-    CandidateSet, Domain, KnnQuery, KnnState, Metric, NODE_BYTES, Neighbor, QueryScratch,
-    REF_BYTES, RangeQuery, RayMap, RayMapSettings,
+    CandidateSet, DEFAULT_BUDGET_FACTOR, DEFAULT_BUDGET_FLOOR_BYTES, Domain, KnnQuery, KnnState,
+    Metric, NODE_BYTES, Neighbor, QueryScratch, REF_BYTES, RangeQuery, RayMap, RayMapSettings,
 };
 use raymap::sampling::{CounterRng, Domain as RngDomain, sample_uniform_sphere};
 
@@ -1238,4 +1238,158 @@ fn identical_rays_settle_instead_of_splitting_forever() {
     }
     map.validate(&store).unwrap();
     assert!(map.node_count() < 200, "{} nodes", map.node_count());
+}
+
+// ---------------------------------------------------------------------------------------
+// Runaway refinement: long rays across a huge box
+// ---------------------------------------------------------------------------------------
+
+/// The small region where the rays of [`huge_box_store`] gather (a Cornell box's size).
+fn cluster() -> Aabb {
+    Aabb::new(Vec3::new(-0.28, 0.0, -0.56), Vec3::new(0.28, 0.55, 0.0))
+}
+
+/// A box a thousand times larger than the cluster, which sits at its front (as when a
+/// Cornell box's back wall is scaled 1000×).
+fn huge_box() -> Aabb {
+    Aabb::new(
+        Vec3::new(-280.0, -1.0, -560.0),
+        Vec3::new(280.0, 550.0, 1.0),
+    )
+}
+
+/// Rays like a photon map of that scene: long rays crossing the whole box nearly along x
+/// through the cluster (slightly tilted, so that they straddle almost every plane across
+/// a long leaf), rays from the cluster to the far wall and back, and short rays bouncing
+/// inside the cluster.
+fn huge_box_store(seed: u64, rays: usize) -> PathStore {
+    let (c, far) = (cluster(), huge_box());
+    let mut r = rng(seed);
+    let mut store = PathStore::default();
+    for i in 0..rays {
+        let p = point_in(&mut r, &c);
+        let ray = match i % 10 {
+            0..=3 => {
+                let tilt = Vec3::new(0.0, r.next_f32() - 0.5, r.next_f32() - 0.5) * 1e-2;
+                let d = Vec3::X + tilt;
+                stored(p - d * 280.0, d, 560.0)
+            }
+            4 | 5 => {
+                let wall = Vec3::new(
+                    far.min.x + (far.max.x - far.min.x) * r.next_f32(),
+                    far.max.y * r.next_f32(),
+                    far.min.z + 0.5,
+                );
+                if i % 2 == 0 {
+                    stored(p, wall - p, (wall - p).length())
+                } else {
+                    stored(wall, p - wall, (p - wall).length())
+                }
+            }
+            _ => {
+                let q = point_in(&mut r, &c);
+                stored(p, q - p, (q - p).length())
+            }
+        };
+        store.push_path(0, [ray]);
+    }
+    store
+}
+
+#[test]
+fn long_rays_in_a_huge_box_stay_under_the_ceiling() {
+    // Splits that keep nearly every reference in both children used to be taken down to
+    // the depth limit here: the references grew exponentially with depth.
+    let store = huge_box_store(41, 4000);
+    let n = store.ray_count();
+    let root_bytes = NODE_BYTES + n * REF_BYTES;
+    let ceiling = DEFAULT_BUDGET_FACTOR * root_bytes;
+    let unlimited = RayMapSettings {
+        memory_budget_bytes: Some(usize::MAX),
+        ..RayMapSettings::DEFAULT
+    };
+    // The split rule alone keeps a fully refined map far below the proportional ceiling.
+    let eager = RayMap::build_eager(&store, huge_box(), unlimited);
+    eprintln!(
+        "eager: {:.1} references per ray, {} nodes, {:?}",
+        eager.reference_count() as f64 / n as f64,
+        eager.node_count(),
+        eager.stats()
+    );
+    assert!(
+        eager.memory_bytes() <= ceiling / 4,
+        "{} bytes",
+        eager.memory_bytes()
+    );
+    eager.validate(&store).unwrap();
+    // Without it (any split that separates one reference taken), the references run away;
+    // the ceiling then binds and the map stays under it.
+    let old_rule = RayMapSettings {
+        max_child_fraction: 1.0,
+        ..unlimited
+    };
+    let runaway = RayMap::build_eager(&store, huge_box(), old_rule);
+    eprintln!(
+        "old rule: {:.1} references per ray, {} nodes",
+        runaway.reference_count() as f64 / n as f64,
+        runaway.node_count()
+    );
+    assert!(
+        runaway.memory_bytes() > 2 * ceiling,
+        "{} bytes",
+        runaway.memory_bytes()
+    );
+    let capped = RayMapSettings {
+        memory_budget_bytes: Some(ceiling),
+        ..old_rule
+    };
+    // The default budget is the ceiling, or the floor above it for a map this small.
+    let default = RayMap::new(&store, huge_box(), RayMapSettings::DEFAULT);
+    assert_eq!(
+        default.memory_budget_bytes(),
+        ceiling.max(DEFAULT_BUDGET_FLOOR_BYTES)
+    );
+    // Lazy queries where the rays gather and on the far wall: each map answers exactly
+    // like a linear scan over every ray (the f64 oracle's tolerances are made for a room,
+    // not for rays starting 280 m away), and the capped one stays under the ceiling.
+    let mut maps = [
+        RayMap::new(&store, huge_box(), RayMapSettings::DEFAULT),
+        RayMap::new(&store, huge_box(), capped),
+    ];
+    let (mut st, mut out, mut want) = (KnnState::new(), Vec::new(), Vec::new());
+    let mut r = rng(43);
+    for i in 0..48 {
+        let (x, n) = if i % 4 == 3 {
+            let far = huge_box();
+            let x = Vec3::new(
+                far.min.x + (far.max.x - far.min.x) * r.next_f32(),
+                far.max.y * r.next_f32(),
+                far.min.z + 0.5,
+            );
+            (x, Vec3::Z)
+        } else {
+            (point_in(&mut r, &cluster()), unit(&mut r))
+        };
+        let metric = [Metric::TangentPlane, Metric::Segment, Metric::Line][i % 3];
+        let q = KnnQuery::surface(x, n, metric, 50);
+        for (m, map) in maps.iter_mut().enumerate() {
+            map.knn(&store, &q, &mut st, &mut out);
+            map.knn_brute_force(&store, &q, &mut want);
+            assert_eq!(out, want, "map {m} query {i}");
+        }
+        assert!(
+            maps[1].memory_bytes() <= ceiling,
+            "query {i}: {} bytes",
+            maps[1].memory_bytes()
+        );
+    }
+    for map in &maps {
+        assert!(map.memory_bytes() <= map.memory_budget_bytes());
+        map.validate(&store).unwrap();
+    }
+    // The capped map's eager refinement stops at the ceiling too.
+    let capped_eager = RayMap::build_eager(&store, huge_box(), capped);
+    assert!(capped_eager.memory_bytes() <= ceiling);
+    assert!(capped_eager.stats().budget_refusals > 0);
+    capped_eager.validate(&store).unwrap();
 }

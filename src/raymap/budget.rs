@@ -19,6 +19,21 @@
 //! the budget to spare. If it still does not fit the split is refused and the leaf is
 //! answered as a leaf. The root leaf is the floor: the map never exceeds
 //! `max(budget, bytes of the root leaf)`.
+//!
+//! # The default budget
+//! Without an explicit [`RayMapSettings::memory_budget_bytes`] a map is bounded by
+//! [`DEFAULT_BUDGET_FACTOR`] (48) times the bytes of its root leaf when it is built, and
+//! by at least [`DEFAULT_BUDGET_FLOOR_BYTES`] (64 MiB): `max(64 MiB, 48 × (NODE_BYTES +
+//! rays × REF_BYTES))`, about 1.9 KB per indexed ray. The refinement a render needs stays
+//! well below it: 15–18 times the root on the bundled scenes at 100,000 photons and
+//! 512×512, 23 times on `cornell-plates` at a million photons (the ratio grows slowly
+//! with the ray count, as the tree deepens), so the rule binds only where refinement
+//! runs away, and the map then holds at most 48 times its root leaf. The floor
+//! keeps small maps (tests, a few thousand rays) free of collapses. The bound is fixed
+//! when the map is built: a map whose ray count grows far past that should be rebuilt or
+//! given an explicit budget.
+//!
+//! [`RayMapSettings::memory_budget_bytes`]: super::RayMapSettings::memory_budget_bytes
 
 use super::RayMap;
 use super::leaf_ray::LeafRay;
@@ -30,6 +45,20 @@ pub const NODE_BYTES: usize = std::mem::size_of::<Node>();
 
 /// Bytes charged per leaf reference (the key and a copy of the ray's indexed segment).
 pub const REF_BYTES: usize = std::mem::size_of::<LeafRay>();
+
+/// The default budget is this many times the bytes of the root leaf (see the module docs).
+pub const DEFAULT_BUDGET_FACTOR: usize = 48;
+
+/// The default budget is at least this many bytes (64 MiB).
+pub const DEFAULT_BUDGET_FLOOR_BYTES: usize = 64 << 20;
+
+/// The default budget of a map whose root leaf holds `refs` references, bytes.
+#[must_use]
+pub(crate) fn default_budget_bytes(refs: usize) -> usize {
+    bytes(1, refs)
+        .saturating_mul(DEFAULT_BUDGET_FACTOR)
+        .max(DEFAULT_BUDGET_FLOOR_BYTES)
+}
 
 /// Bytes of a tree with `nodes` nodes and `refs` references.
 #[inline]
@@ -46,12 +75,19 @@ impl RayMap {
         bytes(self.arena.live, self.ref_total)
     }
 
+    /// The upper bound of [`RayMap::memory_bytes`] in force, bytes: the settings' budget, or
+    /// the default rule's for the rays indexed when the map was built (see the module
+    /// docs); `usize::MAX` for no limit. The map may exceed it only up to the bytes of one
+    /// leaf holding every indexed ray.
+    #[must_use]
+    pub fn memory_budget_bytes(&self) -> usize {
+        self.budget
+    }
+
     /// True when growing the tree by `extra` bytes keeps it within the budget.
     #[inline]
     pub(crate) fn fits(&self, extra: usize) -> bool {
-        self.settings
-            .memory_budget_bytes
-            .is_none_or(|b| self.memory_bytes() + extra <= b)
+        self.memory_bytes().saturating_add(extra) <= self.budget
     }
 
     /// Collapses least recently used subtrees until `extra` more bytes fit in the budget;
@@ -63,9 +99,7 @@ impl RayMap {
         extra: usize,
         protect: Option<u32>,
     ) -> bool {
-        let Some(budget) = self.settings.memory_budget_bytes else {
-            return true;
-        };
+        let budget = self.budget;
         if self.fits(extra) {
             return true;
         }

@@ -6,9 +6,25 @@
 //!
 //! # Spatial split rule
 //! Median of the midpoints of the rays' parts inside the leaf, on the longest axis of the
-//! leaf box (the box centre if the median is on the boundary). A split after which a child
-//! would still hold every reference of the parent is refused and the next-longest axis is
-//! tried. A ray goes to every child whose padded box its indexed segment meets.
+//! leaf box (the box centre if the median is on the boundary). A ray goes to every child
+//! whose padded box its indexed segment meets. A split after which a child would still
+//! hold more than `max_child_fraction` (default 7/8) of the parent's references is refused
+//! and the next-longest axis is tried; when no axis passes, the leaf is split by direction
+//! or settles.
+//!
+//! Why 7/8 and not "every reference": rays longer than the leaf straddle most planes
+//! through it and are copied into both children. Where such rays dominate (a scene a
+//! thousand times larger than the region its queries refine, crossed by long rays), a
+//! split that separates one ray in ten leaves both children with about as many
+//! references to scan as the parent while adding nearly one reference per ray; accepted
+//! level after level down to `max_depth` — the diagonal limit does not stop it, as the
+//! refused long axis leaves needle-shaped leaves whose diagonal stays long — the
+//! references grow exponentially with depth (the Cornell box with its back wall scaled
+//! 1000×: 193 references per ray at 72,000 rays, 93 % of the splits keeping over 9/10 of
+//! the references in a child). On the Cornell box about 1 % of the splits kept more than
+//! 7/8 (most keep 1/2 to 3/4), so refusing them changes little there. Every accepted split shrinks the
+//! larger child by at least 1/8, so a chain of splits from `n` references down to
+//! `max_leaf_rays` is at most `log(n / max_leaf_rays) / log(8/7)` deep.
 //!
 //! # Directional split rule and policy
 //! A directional node splits by the *sign* of one direction component (`d[a] < 0` left,
@@ -264,10 +280,21 @@ impl RayMap {
 
     /// Makes `outcome` (from [`RayMap::prepare_leaf_split`] on leaf `i`, the map unchanged
     /// since). A split leaf's old reference list is handed back for the caller to free, in
-    /// parallel with others: freeing large lists is not free.
+    /// parallel with others: freeing large lists is not free. A split that does not fit in
+    /// the budget is not made (nothing is collapsed for it) and the leaf is left to lazy
+    /// refinement.
     pub(crate) fn apply_outcome(&mut self, i: u32, outcome: SplitOutcome) -> Option<Vec<LeafRay>> {
         match outcome {
             SplitOutcome::Split(split) => {
+                let n = match &self.arena.nodes[i as usize].kind {
+                    NodeKind::Leaf { refs, .. } => refs.len(),
+                    _ => 0,
+                };
+                let added = split.left.len() + split.right.len();
+                if !self.fits(super::budget::bytes(2, added.saturating_sub(n))) {
+                    self.stats.budget_refusals += 1;
+                    return None;
+                }
                 let refs = match &mut self.arena.nodes[i as usize].kind {
                     NodeKind::Leaf { refs, .. } => std::mem::take(refs),
                     _ => Vec::new(),
@@ -357,7 +384,8 @@ impl RayMap {
             if !(pos > lo && pos < hi) {
                 continue;
             }
-            // Count both sides; refuse a split that leaves a child with every reference.
+            // Count both sides; refuse a split that leaves a child with nearly every
+            // reference (at most `max_child_fraction`, and always fewer than all).
             let (l_lo, l_hi) = (lo - self.pad, pos + self.pad);
             let (r_lo, r_hi) = (pos - self.pad, hi + self.pad);
             sides.clear();
@@ -375,7 +403,9 @@ impl RayMap {
                 nr += usize::from(side >> 1);
                 sides.push(side);
             }
-            if nl.max(nr) < n {
+            let larger = nl.max(nr);
+            if larger < n && larger as f64 <= f64::from(self.settings.max_child_fraction) * n as f64
+            {
                 let cost =
                     (nl as f32 * (pos - lo) + nr as f32 * (hi - pos)) / (n as f32 * (hi - lo));
                 return Some(Plan::Spatial {

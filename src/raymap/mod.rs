@@ -22,8 +22,11 @@
 //! # Lazy construction, directional splits, memory budget
 //! See `build.rs` and `budget.rs`; in short: the root starts as one leaf with every ray; a
 //! leaf is split when a `&mut` query reaches it and it holds more than
-//! [`RayMapSettings::max_leaf_rays`] references; least-recently-used subtrees are
-//! collapsed back into leaves when a split would exceed the budget. Answers never depend
+//! [`RayMapSettings::max_leaf_rays`] references, unless every split would leave a child
+//! with nearly all of them ([`RayMapSettings::max_child_fraction`]); least-recently-used
+//! subtrees are collapsed back into leaves when a split would exceed the budget, which by
+//! default is [`DEFAULT_BUDGET_FACTOR`] times the root leaf's bytes, at least
+//! [`DEFAULT_BUDGET_FLOOR_BYTES`] ([`RayMap::memory_budget_bytes`]). Answers never depend
 //! on the tree's shape.
 //!
 //! # Two query modes
@@ -50,7 +53,7 @@ mod update;
 mod validate;
 mod walk;
 
-pub use budget::{NODE_BYTES, REF_BYTES};
+pub use budget::{DEFAULT_BUDGET_FACTOR, DEFAULT_BUDGET_FLOOR_BYTES, NODE_BYTES, REF_BYTES};
 pub use knn::{CandidateSet, KnnQuery, KnnState, Metric};
 pub use patch::PatchStats;
 pub use range::{Domain, RangeQuery};
@@ -73,8 +76,18 @@ pub struct RayMapSettings {
     /// Leaves whose box diagonal is at most this fraction of the root diagonal are never
     /// split (default 1e-3).
     pub min_extent_fraction: f32,
-    /// Upper bound of [`RayMap::memory_bytes`] in bytes; `None` for no limit. A budget
-    /// below the root leaf (one node plus one reference per ray) means no splits.
+    /// A spatial split is refused when one of its children would keep more than this
+    /// fraction of the leaf's references (default 0.875; must lie in (0.5, 1]). Long rays
+    /// straddling the plane go to both children, and a split that barely separates them
+    /// adds up to one reference per ray without making any leaf much smaller to scan:
+    /// taken level after level, such splits grow the references exponentially with depth.
+    /// A leaf that no split passes is split by direction or settles.
+    pub max_child_fraction: f32,
+    /// Upper bound of [`RayMap::memory_bytes`] in bytes. `None` (the default) bounds the
+    /// map by [`DEFAULT_BUDGET_FACTOR`] times the bytes of its root leaf when it is built
+    /// (one node plus [`REF_BYTES`] per indexed ray), and by at least
+    /// [`DEFAULT_BUDGET_FLOOR_BYTES`]; `Some(usize::MAX)` for no limit. A budget below the
+    /// root leaf means no splits. [`RayMap::memory_budget_bytes`] gives the bound in force.
     pub memory_budget_bytes: Option<usize>,
     /// Metres each ray is indexed beyond its end point (default 0), so queries also count
     /// plane crossings and near passes past the end (used for concave corners; it can leak
@@ -100,12 +113,14 @@ pub struct RayMapSettings {
 }
 
 impl RayMapSettings {
-    /// The defaults: 64 rays per leaf, depth 30, extent 1e-3, no budget, no extension,
-    /// directional splits on, max-heap candidates, removals filtered at once.
+    /// The defaults: 64 rays per leaf, depth 30, extent 1e-3, children of at most 7/8 of
+    /// the references, the proportional budget, no extension, directional splits on,
+    /// max-heap candidates, removals filtered at once.
     pub const DEFAULT: RayMapSettings = RayMapSettings {
         max_leaf_rays: 64,
         max_depth: 30,
         min_extent_fraction: 1e-3,
+        max_child_fraction: 0.875,
         memory_budget_bytes: None,
         extension: 0.0,
         enable_directional_splits: true,
@@ -148,6 +163,9 @@ pub struct MapStats {
 #[derive(Clone, Debug)]
 pub struct RayMap {
     settings: RayMapSettings,
+    /// Upper bound of [`RayMap::memory_bytes`], bytes (the settings' budget or the default
+    /// rule's, fixed when the map is built).
+    budget: usize,
     bounds: Aabb,
     pad: f32,
     min_diagonal: f32,
@@ -191,10 +209,12 @@ impl RayMap {
     ) -> Self {
         debug_assert!(bounds.min.is_finite() && bounds.max.is_finite() && !bounds.is_empty());
         debug_assert!(settings.extension.is_finite() && settings.extension >= 0.0);
+        debug_assert!(settings.max_child_fraction > 0.5 && settings.max_child_fraction <= 1.0);
         let diag = bounds.diagonal();
         let scale = diag + bounds.min.abs().max(bounds.max.abs()).max_element();
         let mut map = RayMap {
             settings,
+            budget: usize::MAX,
             bounds,
             pad: 2e-5 * scale,
             min_diagonal: settings.min_extent_fraction * diag,
@@ -220,6 +240,9 @@ impl RayMap {
             }
         }
         map.ref_total = refs.len();
+        map.budget = settings
+            .memory_budget_bytes
+            .unwrap_or_else(|| budget::default_budget_bytes(refs.len()));
         let root = Node::leaf(bounds, dir_bounds(dirs), refs, 0, 0);
         map.arena = Arena::with_root(root);
         map

@@ -16,11 +16,12 @@ use crate::math::Vec3;
 
 impl RayMap {
     /// Splits, level by level and each level in parallel, every leaf whose padded box
-    /// holds one of `points` (metres) while the split rules allow. Does nothing under a
-    /// memory budget or with deferred removals pending (lazy refinement handles both).
-    /// Returns the number of splits made.
+    /// holds one of `points` (metres) while the split rules and the memory budget allow:
+    /// a split that would exceed the budget is not made (nothing is collapsed here; lazy
+    /// refinement does that). Does nothing with deferred removals pending (lazy refinement
+    /// handles them). Returns the number of splits made.
     pub fn refine_around(&mut self, points: &[Vec3]) -> usize {
-        if self.settings.memory_budget_bytes.is_some() || !self.deferred.is_empty() {
+        if !self.deferred.is_empty() {
             return 0;
         }
         let root = self.padded(&self.arena.nodes[0].bounds);
@@ -194,16 +195,27 @@ mod tests {
             fresh.knn(&store, &query, &mut state, &mut b);
             assert_eq!(a, b);
         }
-        // Nothing happens under a budget.
+        // Under a tight budget the splits stop where it binds, and answers stay the same.
+        let budget = refined.memory_bytes() / 2;
         let mut budgeted = RayMap::new(
             &store,
             root,
             RayMapSettings {
-                memory_budget_bytes: Some(1 << 30),
+                memory_budget_bytes: Some(budget),
                 ..settings
             },
         );
-        assert_eq!(budgeted.refine_around(&points), 0);
-        assert_eq!(budgeted.node_count(), 1);
+        let made = budgeted.refine_around(&points);
+        assert!(made > 0 && made < splits, "{made} of {splits} splits");
+        assert!(budgeted.memory_bytes() <= budget);
+        assert!(budgeted.stats().budget_refusals > 0);
+        budgeted.validate(&store).unwrap();
+        for (q, p) in points.iter().enumerate().take(40) {
+            let query = KnnQuery::free(*p, Metric::Segment, 12 + q % 5);
+            budgeted.knn(&store, &query, &mut state, &mut a);
+            fresh.knn(&store, &query, &mut state, &mut b);
+            assert_eq!(a, b);
+            assert!(budgeted.memory_bytes() <= budget);
+        }
     }
 }

@@ -118,9 +118,8 @@ impl RayMap {
         let distinct: HashSet<RayKey> =
             leaves.iter().flat_map(|(_, r)| r.iter().copied()).collect();
         let floor = bytes(1, distinct.len());
-        if let Some(budget) = self.settings.memory_budget_bytes
-            && mem > budget.max(floor)
-        {
+        let budget = self.budget;
+        if mem > budget.max(floor) {
             return Err(format!(
                 "{mem} bytes exceed the budget {budget} (floor {floor})"
             ));
