@@ -171,8 +171,9 @@ impl RayMap {
     /// indexes the live rays `added` of `store` (keys not indexed yet) in their order.
     /// Large leaves may keep removed rays as stale references for a while (see the module
     /// docs); answers are as if they were gone.
-    /// Leaves that grow are re-split lazily by later queries; when a budget is set and
-    /// the map grows past it, least recently used subtrees are collapsed.
+    /// Leaves that grow are re-split lazily by later queries; when the map grows past its
+    /// budget ([`RayMap::memory_budget_bytes`]), least recently used subtrees are
+    /// collapsed.
     pub fn patch(
         &mut self,
         store: &PathStore,

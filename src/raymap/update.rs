@@ -15,8 +15,8 @@ impl RayMap {
     /// reaches (a leaf that grows is re-split lazily) and grows the direction bounds on the
     /// way. Returns `false` (and does nothing) when the key is stale or the ray lies
     /// outside the root box. Inserting a key that is already indexed duplicates its
-    /// references; don't. When a budget is set and the map grows past it, least recently
-    /// used subtrees are collapsed.
+    /// references; don't. When the map grows past its budget
+    /// ([`RayMap::memory_budget_bytes`]), least recently used subtrees are collapsed.
     pub fn insert(&mut self, store: &PathStore, key: RayKey) -> bool {
         let Some(ray) = store.ray(key) else {
             return false;
