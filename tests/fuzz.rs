@@ -47,6 +47,11 @@ fn main() {
         println!("fuzz: 0 passed, 0 failed (filtered out)");
         return;
     }
+    if let Err(e) = formats::self_check() {
+        println!("fuzz: harness self-check failed: {e}");
+        println!("fuzz: 0 passed, 1 failed");
+        std::process::exit(1);
+    }
     let mut config = supervisor::Config::new(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
     config.seed = SEED;
     config.seconds = Some(SECONDS);
@@ -79,7 +84,7 @@ fn main() {
     }
     if !summary.groups.is_empty() {
         println!(
-            "replay one case: cargo run --release --example fuzz -- --seed {SEED} --start K --cases 1 --workers 1 --out DIR"
+            "replay one case (with debug assertions, as here): cargo run --profile fuzz --example fuzz -- --seed {SEED} --start K --cases 1 --workers 1 --out DIR"
         );
     }
     println!(

@@ -312,3 +312,40 @@ pub fn bomb_png(width: u32, height: u32) -> Vec<u8> {
     let raw = u64::from(height) * (u64::from(width) + 1);
     png(width, height, 8, 0, &zlib_zeros(raw))
 }
+
+/// Checks the hand-made formats against the decoders the library uses: a small bomb
+/// decodes to all-zero pixels of its size, the other PNGs report their sizes, and base64
+/// and GLB round-trip.
+pub fn self_check() -> Result<(), String> {
+    let bomb = image::load_from_memory(&bomb_png(300, 200))
+        .map_err(|e| format!("the bomb PNG does not decode: {e}"))?;
+    if (bomb.width(), bomb.height()) != (300, 200) || bomb.to_luma8().iter().any(|&p| p != 0) {
+        return Err("the bomb PNG does not decode to 300 x 200 zeros".into());
+    }
+    let small = image::load_from_memory(&small_png(4, 4))
+        .map_err(|e| format!("the small PNG does not decode: {e}"))?;
+    if (small.width(), small.height()) != (4, 4) {
+        return Err("the small PNG is not 4 x 4".into());
+    }
+    let huge = image::ImageReader::new(std::io::Cursor::new(huge_header_png(100_000, 70_000)))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?
+        .into_dimensions()
+        .map_err(|e| format!("the huge-header PNG's size cannot be read: {e}"))?;
+    if huge != (100_000, 70_000) {
+        return Err(format!("the huge-header PNG reports {huge:?}"));
+    }
+    for len in 0..8 {
+        let data: Vec<u8> = (0..len).map(|i| (i * 37 + 200) as u8).collect();
+        if base64_decode(&base64_encode(&data)).as_deref() != Some(&data[..]) {
+            return Err(format!("base64 does not round-trip {len} bytes"));
+        }
+        let glb = glb_pack(b"{\"asset\":{}}", Some(&data));
+        match glb_unpack(&glb) {
+            Some((json, Some(bin)))
+                if json.starts_with(b"{\"asset\":{}}") && bin.starts_with(&data) => {}
+            _ => return Err(format!("GLB does not round-trip a {len}-byte chunk")),
+        }
+    }
+    Ok(())
+}

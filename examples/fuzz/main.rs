@@ -80,6 +80,10 @@ fn main() {
         worker::main();
     }
     let a = Args::parse();
+    if let Err(e) = formats::self_check() {
+        eprintln!("error: harness self-check failed: {e}");
+        std::process::exit(2);
+    }
     let mut config = supervisor::Config::new(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
     if !(a.time_limit.is_finite() && a.time_limit > 0.0) {
         eprintln!("error: --time-limit must be a positive number of seconds");

@@ -544,7 +544,7 @@ fn record(shared: &Shared, config: &Config, corpus: &Corpus, root: &Path, index:
         let c = case::generate(corpus, config.seed, index, &dir);
         if c.write(&dir).is_ok() {
             let text = format!(
-                "case {index} of seed {seed}\nclass: {class}\nsignature: {sig}\nmutations: {desc}\ndetail: {detail}\nfiles: {folder}\nreplay: cargo run --release --example fuzz -- --seed {seed} --start {index} --cases 1 --workers 1\n",
+                "case {index} of seed {seed}\nclass: {class}\nsignature: {sig}\nmutations: {desc}\ndetail: {detail}\nfiles: {folder}\nreplay: cargo run --profile fuzz --example fuzz -- --seed {seed} --start {index} --cases 1 --workers 1 (--profile fuzz keeps debug assertions; --release works for every other class)\n",
                 seed = config.seed,
                 class = o.class.name(),
                 desc = c.describe(),
