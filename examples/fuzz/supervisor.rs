@@ -353,11 +353,16 @@ struct Outcome {
     fifo: bool,
 }
 
-/// Replaces digit runs with `N` (so messages that differ only in numbers group).
+/// Replaces digit runs, with their sign, by `N` (so messages that differ only in numbers
+/// group).
 fn normalise(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     let mut in_digits = false;
-    for c in s.chars() {
+    let mut chars = s.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c == '-' && !in_digits && chars.peek().is_some_and(char::is_ascii_digit) {
+            continue;
+        }
         if c.is_ascii_digit() {
             if !in_digits {
                 out.push('N');
