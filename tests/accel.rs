@@ -246,6 +246,91 @@ fn box_overlap_matches_brute_force() {
     assert!(total > 100);
 }
 
+/// Coincident instances and repeated triangles (the inputs that made the BVH builds
+/// quadratic) still give the brute-force answers: closest hits, shadow rays and box
+/// overlaps, with ties among coincident instances going to the lowest index.
+#[test]
+fn coincident_instances_and_repeated_triangles_match_brute_force() {
+    let mut rng = CounterRng::new(Domain::Misc, 11, 0, 0);
+    // A mesh of 200 copies of one triangle, 10 copies of another and 40 distinct ones.
+    let mut p = vec![
+        Vec3::new(-1.5, -0.2, -1.5),
+        Vec3::new(1.5, 0.1, -1.0),
+        Vec3::new(0.0, 0.3, 1.5),
+        Vec3::new(-1.0, 1.0, 0.0),
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(0.0, 1.2, 1.0),
+    ];
+    let mut t = vec![[0, 1, 2]; 200];
+    t.extend([[3, 4, 5]; 10]);
+    for _ in 0..40 {
+        let c = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 3.0;
+        let base = p.len() as u32;
+        for _ in 0..3 {
+            p.push(c + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 0.6);
+        }
+        t.push([base, base + 1, base + 2]);
+    }
+    // Interleave the copies with the distinct triangles.
+    t.rotate_left(105);
+    let sphere = icosphere(1);
+    // Instances 5..305 all in one place; a few others around them.
+    let stack = Affine3A::from_rotation_translation(Quat::from_rotation_z(0.3), Vec3::Y * 0.2);
+    let mut instances: Vec<(u32, Affine3A)> = (0..5)
+        .map(|i| {
+            (
+                1,
+                Affine3A::from_translation(Vec3::new(i as f32 - 2.0, -1.5, 0.5)),
+            )
+        })
+        .collect();
+    instances.extend((0..300).map(|_| (0, stack)));
+    instances.extend((0..5).map(|i| {
+        (
+            1,
+            Affine3A::from_translation(Vec3::new(i as f32 - 2.0, 1.5, -0.5)),
+        )
+    }));
+    let scene = TestScene {
+        meshes: vec![(p, t), sphere],
+        instances,
+    };
+    let accel = scene.accel();
+    accel.validate();
+    let rays = random_rays(12, 600, f32::INFINITY);
+    check_against_brute_force(&accel, &scene, &rays);
+    let mut on_stack = 0;
+    for ray in &rays {
+        if let Some(h) = accel.intersect(ray)
+            && (5..305).contains(&h.instance)
+        {
+            assert_eq!(h.instance, 5, "a tie among coincident instances");
+            on_stack += 1;
+        }
+    }
+    assert!(
+        on_stack > 50,
+        "{on_stack} rays end on the coincident instances"
+    );
+
+    let world = scene.world_triangles();
+    for _ in 0..20 {
+        let c = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 4.0;
+        let h = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 0.5;
+        let q = Aabb::new(c - h, c + h);
+        let mut got = Vec::new();
+        accel.overlap_box(&q, |i, t| got.push((i, t)));
+        got.sort_unstable();
+        let mut want: Vec<(u32, u32)> = world
+            .iter()
+            .filter(|w| triangle_overlaps_box(w.2, &q))
+            .map(|w| (w.0, w.1))
+            .collect();
+        want.sort_unstable();
+        assert_eq!(got, want);
+    }
+}
+
 /// Rays aimed exactly at the vertices and edge points of a closed mesh, from inside and
 /// outside, must all hit it. obvhs's own triangle test is counted for comparison.
 #[test]

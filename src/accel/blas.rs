@@ -1,7 +1,7 @@
 use glam::{UVec2, Vec3, Vec3A};
 use obvhs::{BvhBuildParams, cwbvh::CwBvh, ray::RayHit, triangle::Triangle};
 
-use crate::accel::WatertightRay;
+use crate::accel::{WatertightRay, ploc};
 use crate::math::Aabb;
 
 /// The bottom level: an 8-wide BVH over one mesh's triangles in object space.
@@ -37,8 +37,7 @@ impl MeshBvh {
                 bounds,
             };
         }
-        let bvh =
-            obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, params, &mut Default::default());
+        let bvh = ploc::build_cwbvh_from_tris(&tris, params);
         let original: Vec<u32> = bvh.primitive_indices.clone();
         let corners = original
             .iter()
@@ -158,4 +157,69 @@ fn traversal_ray(origin: Vec3A, dir: Vec3A, t_max: f32) -> (obvhs::ray::Ray, f32
 #[inline]
 pub(crate) fn positive_zeros(v: Vec3A) -> Vec3A {
     v + Vec3A::ZERO
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Depth of an 8-wide BVH: a node's internal children sit side by side from
+    /// `child_base_idx`, one per set bit of `imask`.
+    fn depth(bvh: &CwBvh) -> usize {
+        let mut deepest = 0;
+        let mut stack = vec![(0usize, 1usize)];
+        while let Some((node, d)) = stack.pop() {
+            deepest = deepest.max(d);
+            let n = &bvh.nodes[node];
+            let base = n.child_base_idx as usize;
+            stack.extend((0..n.imask.count_ones() as usize).map(|k| (base + k, d + 1)));
+        }
+        deepest
+    }
+
+    /// 20,000 copies of one triangle (plus a few others): obvhs's PLOC chained them (an O(n²)
+    /// build: 16,000 took 14.7 s); the 8-wide tree must be about log8 n deep, and every
+    /// copy must still be found.
+    #[test]
+    fn repeated_triangles_give_a_shallow_tree() {
+        let n = 20_000u32;
+        let mut positions = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        ];
+        let mut triangles = vec![[0, 1, 2]; n as usize];
+        for k in 0..10 {
+            let x = 2.0 + k as f32;
+            let base = positions.len() as u32;
+            positions.extend([
+                Vec3::new(x, 0.0, 0.0),
+                Vec3::new(x + 1.0, 0.0, 0.0),
+                Vec3::new(x, 0.0, 1.0),
+            ]);
+            triangles.insert(k * 1000, [base, base + 1, base + 2]);
+        }
+        let mesh = MeshBvh::new(&positions, &triangles, BvhBuildParams::medium_build());
+        assert_eq!(mesh.len(), triangles.len());
+        let d = depth(&mesh.bvh);
+        // 20,010 triangles in leaves of up to 3: ⌈log8 6,670⌉ + 1 = 6 when balanced.
+        assert!(d <= 10, "depth {d}");
+        // Every repeated triangle overlaps a box around it, so each is a candidate.
+        let mut found = vec![false; triangles.len()];
+        let query = Aabb::new(Vec3::splat(-0.1), Vec3::new(1.1, 0.1, 1.1));
+        mesh.for_each_candidate(&query, |t, _| found[t as usize] = true);
+        for (t, tri) in triangles.iter().enumerate() {
+            assert!(found[t] || tri[0] != 0, "triangle {t}");
+        }
+        let down = Vec3A::NEG_Y + Vec3A::ZERO;
+        let hit = mesh.intersect(Vec3A::new(0.2, 1.0, 0.3), down, f32::INFINITY);
+        assert!(hit.is_some_and(
+            |(t, tri, _, _)| (t - 1.0).abs() < 1e-5 && triangles[tri as usize][0] == 0
+        ));
+        let hit = mesh.intersect(Vec3A::new(5.2, 1.0, 0.3), down, f32::INFINITY);
+        assert!(hit.is_some_and(
+            |(t, tri, _, _)| (t - 1.0).abs() < 1e-5 && triangles[tri as usize][0] != 0
+        ));
+        assert!(mesh.occluded(Vec3A::new(0.2, 1.0, 0.3), down, 2.0));
+    }
 }

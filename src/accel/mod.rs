@@ -3,12 +3,15 @@
 //! Each mesh gets an 8-wide compressed BVH (obvhs `CwBvh`) in object space — the bottom
 //! level. A binary BVH (obvhs `Bvh2`, one instance per leaf) over the instances' world
 //! boxes is the top level; moving an instance updates only that leaf of the top level.
+//! Both levels are built by `ploc.rs`: obvhs's PLOC builder with a pairing rule that
+//! keeps coincident instances and repeated triangles O(n log n).
 //! Triangles are intersected with the watertight test of Woop, Benthin and Wald (2013),
 //! so rays through shared edges and vertices of closed meshes never slip through.
 //!
 //! The accelerator sees only positions, index triples and transforms, never scene types.
 
 mod blas;
+mod ploc;
 mod tlas;
 mod tri_box;
 mod watertight;

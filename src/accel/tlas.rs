@@ -2,7 +2,7 @@ use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::{BvhBuildParams, bvh2::Bvh2, ray::RayHit};
 
 use crate::accel::blas::positive_zeros;
-use crate::accel::{Hit, MeshBvh, triangle_overlaps_box};
+use crate::accel::{Hit, MeshBvh, ploc, triangle_overlaps_box};
 use crate::math::{Aabb, Ray};
 
 /// One placed mesh in the top level.
@@ -302,7 +302,7 @@ fn build_top(instances: &[TopInstance]) -> Bvh2 {
     }
     let mut params = BvhBuildParams::fast_build();
     params.max_prims_per_leaf = 1;
-    obvhs::bvh2::builder::build_bvh2(&boxes, params, &mut Default::default())
+    ploc::build_bvh2(&boxes, params)
 }
 
 #[cfg(test)]
@@ -397,6 +397,34 @@ mod tests {
             hits += usize::from(any);
         }
         assert!(hits > 1000 && hits < 3000, "{hits} of 4000 hit");
+    }
+
+    /// 20,000 instances at one place: obvhs's PLOC made their top level a chain (depth ≈ n,
+    /// an O(n²) build: 16,000 took 6 s); it must be balanced, and stay so after a rebuild.
+    #[test]
+    fn coincident_instances_give_a_balanced_top_level() {
+        let (p, t) = coincident();
+        let n = 20_000;
+        let mut accel = SceneAccel::new(
+            [(p.as_slice(), t.as_slice())],
+            (0..n).map(|_| (0, Affine3A::IDENTITY)),
+        );
+        accel.validate();
+        // ⌈log2 20,000⌉ + 1 = 16 for a perfectly balanced tree.
+        let d = ploc::depth(&accel.top);
+        assert!(d <= 20, "top-level depth {d} for {n} coincident instances");
+        // Half of them moved onto one other spot: two coincident groups.
+        let far = Affine3A::from_translation(Vec3::new(3.0, 0.0, 0.0));
+        let place = |i: usize| if i % 2 == 0 { far } else { Affine3A::IDENTITY };
+        accel.set_instances((0..n).map(|i| (0, place(i))));
+        accel.validate();
+        let d = ploc::depth(&accel.top);
+        assert!(d <= 20, "top-level depth {d} for two coincident groups");
+        // Ties go to the lowest index of each group.
+        for (x, lowest) in [(3.2, 0), (0.2, 1)] {
+            let hit = accel.intersect(&Ray::new(Vec3::new(x, 1.0, 0.1), Vec3::NEG_Y));
+            assert!(hit.is_some_and(|h| h.instance == lowest && (h.t - 1.0).abs() < 1e-5));
+        }
     }
 
     #[test]
