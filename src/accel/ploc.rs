@@ -181,39 +181,38 @@ fn sort_along_curve(nodes: &mut Vec<Bvh2Node>) {
     let offset = -total.min.as_dvec3() * scale;
     let code =
         |node: &Bvh2Node| morton_encode_u64_unorm(node.aabb().center().as_dvec3() * scale + offset);
-    let mut keys: Vec<(u64, u32)> = if nodes.len() >= PARALLEL_MIN {
-        nodes
-            .par_iter()
-            .enumerate()
-            .map(|(i, node)| (code(node), i as u32))
-            .collect()
+    // The code above the position: one integer compare, and the keys are distinct, so an
+    // unstable sort gives one order.
+    let key = |(i, node): (usize, &Bvh2Node)| (u128::from(code(node)) << 32) | i as u128;
+    let mut keys: Vec<u128> = if nodes.len() >= PARALLEL_MIN {
+        nodes.par_iter().enumerate().map(key).collect()
     } else {
-        nodes
-            .iter()
-            .enumerate()
-            .map(|(i, node)| (code(node), i as u32))
-            .collect()
+        nodes.iter().enumerate().map(key).collect()
     };
-    // (code, position) keys are distinct, so an unstable sort gives one order.
     keys.par_sort_unstable();
-    *nodes = keys.iter().map(|&(_, i)| nodes[i as usize]).collect();
+    let sorted = |&k: &u128| nodes[(k as u32) as usize];
+    *nodes = if keys.len() >= PARALLEL_MIN {
+        keys.par_iter().map(sorted).collect()
+    } else {
+        keys.iter().map(sorted).collect()
+    };
 }
 
-/// The rank of merging the clusters at curve positions `a < b` at cost `cost`; smaller
-/// merges first. A total order on pairs, so the least pair of a pass always agrees, and
-/// equal costs pair up the clusters of a run two by two.
-#[inline]
-fn rank(cost: f32, a: usize, b: usize) -> (f32, usize, usize, usize) {
-    (cost, b - a, a & 1, a)
+/// Whether merging the clusters at curve positions `a < b` at cost `cost` ranks before
+/// the best candidate so far (`best_cost`, and `best_tie` from [`tie`]). Pairs are ranked
+/// by cost, then by [`tie`]: a total order on pairs, so the least pair of a pass always
+/// agrees, and equal costs pair up the clusters of a run two by two.
+#[inline(always)]
+fn before(cost: f32, a: usize, b: usize, best_cost: f32, best_tie: u64) -> bool {
+    // Distinct costs (the common case) are decided by one comparison, as in obvhs.
+    cost <= best_cost && (cost < best_cost || tie(a, b) < best_tie)
 }
 
-#[inline]
-fn before(x: (f32, usize, usize, usize), y: (f32, usize, usize, usize)) -> bool {
-    match x.0.total_cmp(&y.0) {
-        std::cmp::Ordering::Less => true,
-        std::cmp::Ordering::Greater => false,
-        std::cmp::Ordering::Equal => (x.1, x.2, x.3) < (y.1, y.2, y.3),
-    }
+/// The tie-break key of the pair at curve positions `a < b`: nearer pairs first, then pairs
+/// starting at an even position, then by position (`b − a` ≤ 32 and `a` < 2³² fit).
+#[inline(always)]
+fn tie(a: usize, b: usize) -> u64 {
+    (((b - a) as u64) << 40) | (((a & 1) as u64) << 39) | a as u64
 }
 
 /// `best[i]` = offset to the neighbour within `radius` (rounded up to one of obvhs's
@@ -235,8 +234,12 @@ fn find_best(nodes: &[Bvh2Node], radius: usize, best: &mut [i8]) {
 /// buffer for the later one.
 fn find_best_within<const R: usize>(nodes: &[Bvh2Node], best: &mut [i8]) {
     let radius = R;
+    // A few chunks per thread, as obvhs splits its search.
     let chunk = if nodes.len() >= PARALLEL_MIN {
-        4096
+        nodes
+            .len()
+            .div_ceil(4 * rayon::current_num_threads())
+            .max(4096)
     } else {
         nodes.len()
     };
@@ -248,26 +251,23 @@ fn find_best_within<const R: usize>(nodes: &[Bvh2Node], best: &mut [i8]) {
             let i = start + k;
             let own = nodes[i].aabb();
             let mut choice = i;
-            let mut choice_rank = (f32::INFINITY, usize::MAX, usize::MAX, usize::MAX);
+            let mut choice_cost = f32::INFINITY;
+            let mut choice_tie = u64::MAX;
             for j in i.saturating_sub(radius)..i {
                 let cost = if j >= start {
                     ring[j % R][i % R]
                 } else {
                     own.union(nodes[j].aabb()).half_area()
                 };
-                let r = rank(cost, j, i);
-                if before(r, choice_rank) {
-                    choice = j;
-                    choice_rank = r;
+                if before(cost, j, i, choice_cost, choice_tie) {
+                    (choice, choice_cost, choice_tie) = (j, cost, tie(j, i));
                 }
             }
             for j in i + 1..(i + radius + 1).min(nodes.len()) {
                 let cost = own.union(nodes[j].aabb()).half_area();
                 ring[i % R][j % R] = cost;
-                let r = rank(cost, i, j);
-                if before(r, choice_rank) {
-                    choice = j;
-                    choice_rank = r;
+                if before(cost, i, j, choice_cost, choice_tie) {
+                    (choice, choice_cost, choice_tie) = (j, cost, tie(i, j));
                 }
             }
             *b = (choice as isize - i as isize) as i8;

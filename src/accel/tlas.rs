@@ -415,7 +415,13 @@ mod tests {
         assert!(d <= 20, "top-level depth {d} for {n} coincident instances");
         // Half of them moved onto one other spot: two coincident groups.
         let far = Affine3A::from_translation(Vec3::new(3.0, 0.0, 0.0));
-        let place = |i: usize| if i % 2 == 0 { far } else { Affine3A::IDENTITY };
+        let place = |i: usize| {
+            if i.is_multiple_of(2) {
+                far
+            } else {
+                Affine3A::IDENTITY
+            }
+        };
         accel.set_instances((0..n).map(|i| (0, place(i))));
         accel.validate();
         let d = ploc::depth(&accel.top);
