@@ -36,12 +36,12 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::dynamic::validate::{
-    check_light, check_material, check_mesh, check_placement, check_transform,
+    check_light, check_material, check_mesh, check_placement, check_scene, check_transform,
 };
 use crate::dynamic::{ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes};
 use crate::error::{Error, Result};
 use crate::image::Image;
-use crate::math::{Aabb, Affine3A, Vec3};
+use crate::math::Affine3A;
 use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap, RayMapSettings};
@@ -202,18 +202,15 @@ impl std::fmt::Debug for Engine {
     }
 }
 
-/// The ray map's root box for a scene with `bounds` (a unit cube when it is empty).
-fn root_box(bounds: Aabb, extension: f32) -> Aabb {
-    if bounds.is_empty() {
-        Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0))
-    } else {
-        RayMap::root_box_for(bounds, extension)
-    }
-}
-
 impl Engine {
     /// Prepares `scene` (BVHs, light set), traces `settings.photons.photons` paths and
     /// builds the ray map over them (root box: the scene bounds, padded).
+    ///
+    /// # Errors
+    /// [`Error::InvalidSetting`] for settings out of range, and for a scene that a load
+    /// would not give: a malformed mesh, an instance whose transform is not finite and
+    /// invertible or carries its mesh beyond ±[`crate::scene::MAX_WORLD_COORDINATE`]
+    /// metres, an invalid light or material.
     pub fn new(scene: Scene, settings: EngineSettings) -> Result<Engine> {
         let ext = settings.ray_map.extension;
         if !(ext.is_finite() && ext >= 0.0) {
@@ -233,6 +230,8 @@ impl Engine {
                 "ray map leaves must hold at least one ray".into(),
             ));
         }
+        // A scene posed or built by hand must meet what a loaded one does.
+        check_scene(&scene)?;
         let prepared = PreparedScene::new(scene);
         let store = trace_photons(&prepared, &settings.photons);
         // The engine's own map answers box queries only, which ask the store about every
@@ -242,7 +241,11 @@ impl Engine {
             defer_large_leaf_removals: true,
             ..settings.ray_map
         };
-        let map = RayMap::new(&store, root_box(prepared.scene.bounds(), ext), map_settings);
+        let map = RayMap::new(
+            &store,
+            RayMap::root_box_for(prepared.scene.bounds(), ext),
+            map_settings,
+        );
         let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
             .map(ObjectId)
             .collect();

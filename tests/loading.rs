@@ -1517,7 +1517,7 @@ fn a_scale_that_overflows_is_refused() {
         assert!(m.contains("tri_node") && m.contains("too large"), "{m}");
     }
     // A finite determinant with positions beyond what f32 arithmetic can square.
-    doc["nodes"][0]["scale"] = json!([1e17, 1e17, 1e-17]);
+    doc["nodes"][0]["scale"] = json!([1e10, 1e10, 1e-10]);
     let (_, m) = message(load_doc(&doc));
     assert!(m.contains("tri_node") && m.contains("beyond"), "{m}");
     doc["nodes"][0]["scale"] = json!([1.0, 1.0, 1.0]);
@@ -1525,7 +1525,7 @@ fn a_scale_that_overflows_is_refused() {
     let (_, m) = message(load_doc(&doc));
     assert!(m.contains("from the origin"), "{m}");
     // Large but sane scenes still load.
-    doc["nodes"][0]["translation"] = json!([1e9, 0.0, 0.0]);
+    doc["nodes"][0]["translation"] = json!([1e8, 0.0, 0.0]);
     doc["nodes"][0]["scale"] = json!([1e6, 1e6, 1e6]);
     let s = load_doc(&doc).unwrap();
     assert!(s.info.bounds_max.iter().all(|v| v.is_finite()));

@@ -24,7 +24,7 @@ pub struct LoadArgs {
     /// Mesh instances a scene may place [default: 2,097,152].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=(1 << 40)))]
     pub max_instances: Option<u64>,
-    /// Triangles over a scene's distinct meshes [default: 33,554,432].
+    /// Triangles over a scene's distinct meshes [default: 4,194,304].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=(1 << 40)))]
     pub max_triangles: Option<u64>,
 }

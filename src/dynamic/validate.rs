@@ -66,6 +66,47 @@ pub fn check_placement(mesh: &Mesh, world_from_object: &Affine3A) -> Result<()> 
     Ok(())
 }
 
+/// Accepts a whole scene handed to an engine: every mesh well formed, every instance
+/// placed by a valid transform within ±[`MAX_WORLD_COORDINATE`], every light and material
+/// valid. Loaded scenes always pass; a scene built or posed by hand may not.
+///
+/// # Errors
+/// [`Error::InvalidSetting`] naming the first offending mesh, instance, light or material.
+pub fn check_scene(scene: &crate::scene::Scene) -> Result<()> {
+    let named = |what: String, e: Error| {
+        let detail = match e {
+            Error::InvalidEdit(m) => m,
+            other => other.to_string(),
+        };
+        Error::InvalidSetting(format!("{what}: {detail}"))
+    };
+    for (i, m) in scene.meshes.iter().enumerate() {
+        check_mesh(m, scene.materials.len()).map_err(|e| named(format!("mesh {i}"), e))?;
+    }
+    for inst in &scene.instances {
+        let what = || format!("object `{}`", inst.name);
+        let Some(mesh) = scene.meshes.get(inst.mesh as usize) else {
+            return Err(Error::InvalidSetting(format!(
+                "{}: mesh {} does not exist (the scene has {})",
+                what(),
+                inst.mesh,
+                scene.meshes.len()
+            )));
+        };
+        check_transform(&inst.world_from_object)
+            .and_then(|()| check_placement(mesh, &inst.world_from_object))
+            .map_err(|e| named(what(), e))?;
+    }
+    for (i, l) in scene.punctual_lights.iter().enumerate() {
+        check_light(l).map_err(|e| named(format!("light {i}"), e))?;
+    }
+    for m in &scene.materials {
+        check_material(m, scene.textures.len())
+            .map_err(|e| named(format!("material `{}`", m.name), e))?;
+    }
+    Ok(())
+}
+
 fn check_rgb(what: &str, c: Rgb) -> Result<()> {
     if c.0.iter().any(|v| !v.is_finite() || *v < 0.0) {
         return bad(format!("{what} {:?} must be finite and non-negative", c.0));
@@ -234,7 +275,7 @@ mod tests {
             check_placement(&mesh, &far).is_err(),
             "but the mesh reaches too far"
         );
-        let near = Affine3A::from_translation(crate::math::Vec3::new(1e9, 0.0, 0.0));
+        let near = Affine3A::from_translation(crate::math::Vec3::new(1e8, 0.0, 0.0));
         assert!(check_placement(&mesh, &near).is_ok());
     }
 

@@ -21,7 +21,8 @@ pub struct LoadLimits {
     /// 2,097,152.
     pub max_instances: usize,
     /// Triangles over the scene's distinct meshes (an instanced mesh counts once).
-    /// Default 2²⁵ = 33,554,432.
+    /// Default 2²² = 4,194,304: building the BVHs takes about 350 bytes a triangle at
+    /// its peak, so the default keeps a scene under about 1.5 GB.
     pub max_triangles: usize,
 }
 
@@ -31,7 +32,7 @@ impl Default for LoadLimits {
             max_decoded_bytes: 1 << 30,
             max_texels: 1 << 26,
             max_instances: 1 << 21,
-            max_triangles: 1 << 25,
+            max_triangles: 1 << 22,
         }
     }
 }

@@ -53,8 +53,9 @@ fn is_degenerate([a, b, c]: [Vec3; 3]) -> bool {
         .max(e2.length_squared())
         .max(e3.length_squared());
     let area2 = e1.cross(e2).length();
-    // NaN corners make the comparison false, so they count as degenerate too.
-    let nondegenerate = area2 > DEGENERATE_RATIO * longest;
+    // NaN corners make the comparison false, so they count as degenerate too; so do
+    // triangles whose cross product overflows (the shading normal is computed from it).
+    let nondegenerate = area2 > DEGENERATE_RATIO * longest && area2.is_finite();
     !nondegenerate
 }
 

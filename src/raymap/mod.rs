@@ -252,9 +252,14 @@ impl RayMap {
     /// are extended by `extension` metres: the scene bounds grown by 1e-3 of their diagonal
     /// plus the extension. Rays end exactly on the scene's outermost surfaces (the walls
     /// of a room), and clipping their indexed interval to the unpadded box would cut their
-    /// end point — and every plane crossing there — away by rounding.
+    /// end point — and every plane crossing there — away by rounding. An empty scene
+    /// gets the cube from −1 m to 1 m.
     #[must_use]
     pub fn root_box_for(scene: Aabb, extension: f32) -> Aabb {
+        // A scene without triangles has no rays to hold: any finite box does.
+        if scene.is_empty() {
+            return Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0));
+        }
         let pad = Vec3::splat(1e-3 * scene.diagonal() + extension);
         Aabb::new(scene.min - pad, scene.max + pad)
     }

@@ -87,7 +87,7 @@ impl Scene {
         let p = inst.world_from_object.transform_point3(p_obj);
         // Object-space face normal through the inverse transpose: the front side stays the
         // counter-clockwise side even under mirroring transforms (glTF's rule).
-        let ng = (inst.normal_to_world * (p1 - p0).cross(p2 - p0)).normalize();
+        let ng = face_normal(inst.normal_to_world * (p1 - p0).cross(p2 - p0));
         let ns = match &mesh.normals {
             Some(n) => {
                 let [n0, n1, n2] = idx.map(|i| n[i as usize]);
@@ -118,5 +118,42 @@ impl Scene {
             instance,
             triangle,
         }
+    }
+}
+
+/// `n` normalized. A transform that stretches normals a lot (a mesh scaled far down along
+/// one axis) can make `n`'s squared length overflow, and `normalize` then gives zero: such
+/// a vector is scaled to a largest component of 1 first. The common case is unchanged bit
+/// for bit.
+#[inline]
+fn face_normal(n: Vec3) -> Vec3 {
+    let unit = n.normalize();
+    if unit.is_finite() && unit != Vec3::ZERO {
+        return unit;
+    }
+    let largest = n.abs().max_element();
+    if largest.is_finite() && largest > 0.0 {
+        (n / largest).normalize()
+    } else {
+        unit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn face_normals_survive_overflowing_squares() {
+        let n = Vec3::new(3.0, 0.0, 4.0);
+        assert_eq!(
+            face_normal(n),
+            n.normalize(),
+            "the common case is untouched"
+        );
+        // Squared length overflows f32: normalize alone gives zero.
+        let big = Vec3::new(3e30, 0.0, 4e30);
+        assert_eq!(big.normalize(), Vec3::ZERO);
+        assert!((face_normal(big) - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6);
     }
 }

@@ -31,10 +31,12 @@ pub use mesh::Mesh;
 pub use stored_animation::{ChannelPath, Interpolation, StoredAnimation, StoredChannel};
 pub use texture::Texture;
 
-/// Largest world-space coordinate a scene may reach, metres. Beyond it squared distances
-/// and areas computed from positions overflow f32, so the loader refuses such files and
-/// the engine such edits, rather than handing infinite bounds to the BVH and the tracer.
-pub const MAX_WORLD_COORDINATE: f32 = 1e15;
+/// Largest world-space coordinate a scene may reach, metres (a million kilometres; f32's
+/// step there is 64 m). Within it, edges are at most 2·10⁹ m, so a triangle's cross
+/// product, its squared length and so its area and normal stay finite; beyond it the BVH,
+/// the light set and the tracer would meet infinities. The loader refuses such files and
+/// the engine such edits.
+pub const MAX_WORLD_COORDINATE: f32 = 1e9;
 
 use crate::math::{Aabb, Affine3A, Vec3};
 
