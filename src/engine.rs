@@ -225,6 +225,12 @@ impl Engine {
                 crate::photon::MAX_PHOTONS
             )));
         }
+        let fraction = settings.ray_map.max_child_fraction;
+        if !(fraction > 0.5 && fraction <= 1.0) {
+            return Err(Error::InvalidSetting(format!(
+                "ray map max_child_fraction {fraction} must lie in (0.5, 1]"
+            )));
+        }
         if settings.ray_map.max_leaf_rays == 0 {
             return Err(Error::InvalidSetting(
                 "ray map leaves must hold at least one ray".into(),

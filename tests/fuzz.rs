@@ -1,4 +1,4 @@
-//! A short fuzz campaign (a fixed seed, about 6 s on two cores): the mutation fuzzer of
+//! A short fuzz campaign (a fixed seed and case count, about 5 s on two cores): the mutation fuzzer of
 //! `examples/fuzz` run through its supervisor and worker processes (this test binary
 //! re-executes itself as the workers). Fails when any case panics, crashes, runs over
 //! 10 s or 2 GiB, or reads outside its folder; the last line is
@@ -27,8 +27,9 @@ use std::path::PathBuf;
 
 /// The campaign's seed.
 const SEED: u64 = 0x5eed;
-/// Seconds of cases.
-const SECONDS: f64 = 6.0;
+/// Cases run: a fixed count, so that the campaign is the same on every machine however
+/// fast (about 5 s on two cores).
+const CASES: u64 = 6_000;
 
 fn main() {
     if worker::is_worker() {
@@ -42,8 +43,38 @@ fn main() {
         }
         return;
     }
-    let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
-    if !filters.is_empty() && !filters.iter().any(|f| "fuzz".contains(f.as_str())) {
+    // libtest's filter rules, for the one test here: `--skip X` skips it when X is part of
+    // its name, a filter selects it when the filter is part of its name (all of it with
+    // `--exact`).
+    let exact = args.iter().any(|a| a == "--exact");
+    let matches = |f: &str| {
+        if exact {
+            f == "fuzz"
+        } else {
+            "fuzz".contains(f)
+        }
+    };
+    let mut filters = Vec::new();
+    let mut skipped = false;
+    let mut rest = args.iter();
+    while let Some(a) = rest.next() {
+        if a == "--skip" {
+            skipped |= rest.next().is_some_and(|f| matches(f));
+        } else if [
+            "--test-threads",
+            "--color",
+            "--format",
+            "--logfile",
+            "--shuffle-seed",
+        ]
+        .contains(&a.as_str())
+        {
+            rest.next();
+        } else if !a.starts_with('-') {
+            filters.push(a.as_str());
+        }
+    }
+    if skipped || (!filters.is_empty() && !filters.iter().any(|f| matches(f))) {
         println!("fuzz: 0 passed, 0 failed (filtered out)");
         return;
     }
@@ -54,8 +85,8 @@ fn main() {
     }
     let mut config = supervisor::Config::new(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
     config.seed = SEED;
-    config.seconds = Some(SECONDS);
-    config.cases = Some(200_000);
+    config.seconds = None;
+    config.cases = Some(CASES);
     config.workers = 2;
     let summary = supervisor::run(&config);
     for line in &summary.skipped {

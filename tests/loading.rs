@@ -1817,3 +1817,62 @@ fn special_files_are_not_read() {
     ));
     assert!(m.contains("not a regular file"), "{m}");
 }
+
+#[test]
+fn placed_emitters_are_limited() {
+    let (_, mut doc) = triangle_gltf();
+    doc["materials"] = json!([{"emissiveFactor": [1, 1, 1]}]);
+    doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    let nodes: Vec<Value> = (0..10)
+        .map(|i| json!({"mesh": 0, "translation": [i, 0, 0]}))
+        .collect();
+    doc["nodes"] = json!(nodes);
+    doc["scenes"][0]["nodes"] = json!((0..10).collect::<Vec<_>>());
+    let f = Files::new();
+    let path = f.json("t.gltf", &doc);
+    let with = |max_emissive_triangles| LoadOptions {
+        limits: raymap::load::LoadLimits {
+            max_emissive_triangles,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert_eq!(
+        load_scene(&path, &with(10))
+            .unwrap()
+            .info
+            .emissive_triangles,
+        10
+    );
+    let (_, m) = message(load_scene(&path, &with(9)));
+    assert!(m.contains("--max-emissive-triangles"), "{m}");
+}
+
+/// The loader and the engine measure a placement by the same rule: what one loads, the
+/// other accepts, and a mesh whose rotated box leaves the span is refused by both.
+#[test]
+fn the_loader_and_the_engine_agree_on_placements() {
+    for (size, loads) in [(6e8f32, true), (9e8, false)] {
+        let mut b = Builder::default();
+        let mut doc = triangle_doc(&mut b);
+        let pos = b.vec3(&[[0.0, 0.0, 0.0], [size, 0.0, 0.0], [0.0, size, 0.0]]);
+        doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(pos);
+        let (s, c) = (
+            std::f32::consts::FRAC_PI_8.sin(),
+            std::f32::consts::FRAC_PI_8.cos(),
+        );
+        doc["nodes"][0]["rotation"] = json!([0.0, 0.0, s, c]);
+        let loaded = load_doc(&b.gltf(doc));
+        assert_eq!(loaded.is_ok(), loads, "{size}: {:?}", loaded.err());
+        if let Ok(scene) = loaded {
+            let settings = raymap::EngineSettings {
+                photons: raymap::photon::PhotonSettings {
+                    photons: 10,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            assert!(raymap::Engine::new(scene, settings).is_ok());
+        }
+    }
+}

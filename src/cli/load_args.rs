@@ -27,6 +27,9 @@ pub struct LoadArgs {
     /// Triangles over a scene's distinct meshes [default: 4,194,304].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=(1 << 40)))]
     pub max_triangles: Option<u64>,
+    /// Emissive triangles as placed (each instance counts its mesh's) [default: 1,048,576].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=(1 << 40)))]
+    pub max_emissive_triangles: Option<u64>,
 }
 
 impl LoadArgs {
@@ -44,6 +47,10 @@ impl LoadArgs {
                 max_texels: self.max_texels.unwrap_or(defaults.max_texels),
                 max_instances: count(self.max_instances, defaults.max_instances),
                 max_triangles: count(self.max_triangles, defaults.max_triangles),
+                max_emissive_triangles: count(
+                    self.max_emissive_triangles,
+                    defaults.max_emissive_triangles,
+                ),
             },
         }
     }

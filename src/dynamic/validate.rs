@@ -3,7 +3,7 @@
 
 use crate::color::Rgb;
 use crate::error::{Error, Result};
-use crate::math::{Affine3A, Mat3};
+use crate::math::{Aabb, Affine3A, Mat3};
 use crate::scene::{Light, MAX_WORLD_COORDINATE, Material, Mesh};
 
 fn bad<T>(what: String) -> Result<T> {
@@ -44,24 +44,13 @@ pub fn check_transform(world_from_object: &Affine3A) -> Result<()> {
 /// # Errors
 /// [`Error::InvalidEdit`] naming the mesh and how far it reaches.
 pub fn check_placement(mesh: &Mesh, world_from_object: &Affine3A) -> Result<()> {
-    let b = mesh.bounds;
-    if b.is_empty() {
-        return Ok(());
-    }
-    for i in 0..8 {
-        let corner = crate::math::Vec3::new(
-            if i & 1 == 0 { b.min.x } else { b.max.x },
-            if i & 2 == 0 { b.min.y } else { b.max.y },
-            if i & 4 == 0 { b.min.z } else { b.max.z },
-        );
-        let world = world_from_object.transform_point3(corner);
-        if !world.is_finite() || world.abs().max_element() > MAX_WORLD_COORDINATE {
-            return bad(format!(
-                "mesh `{}` placed there reaches {world:?} m, beyond the ±{MAX_WORLD_COORDINATE:e} \
-                 m a scene may span",
-                mesh.name
-            ));
-        }
+    let reach = mesh.reach_when_placed(world_from_object);
+    if reach > MAX_WORLD_COORDINATE {
+        return bad(format!(
+            "mesh `{}` placed there reaches {reach:e} m from the origin, beyond the \
+             ±{MAX_WORLD_COORDINATE:e} m a scene may span",
+            mesh.name
+        ));
     }
     Ok(())
 }
@@ -82,6 +71,21 @@ pub fn check_scene(scene: &crate::scene::Scene) -> Result<()> {
     };
     for (i, m) in scene.meshes.iter().enumerate() {
         check_mesh(m, scene.materials.len()).map_err(|e| named(format!("mesh {i}"), e))?;
+        // The placement check trusts the bounds: a hand-built mesh may not have them.
+        let mut fresh = Aabb::EMPTY;
+        for t in &m.triangles {
+            for &v in t {
+                fresh = fresh.grow(m.positions[v as usize]);
+            }
+        }
+        let holds =
+            fresh.is_empty() || (m.bounds.contains(fresh.min) && m.bounds.contains(fresh.max));
+        if !holds {
+            return Err(Error::InvalidSetting(format!(
+                "mesh {i} (`{}`): its bounds do not hold its triangles (Mesh::update_bounds)",
+                m.name
+            )));
+        }
     }
     for inst in &scene.instances {
         let what = || format!("object `{}`", inst.name);
@@ -152,7 +156,9 @@ pub fn check_material(m: &Material, textures: usize) -> Result<()> {
 /// non-negative intensity or irradiance and cone cosines in [−1, 1].
 pub fn check_light(l: &Light) -> Result<()> {
     let name = l.name();
-    let position_ok = |p: crate::math::Vec3| p.is_finite();
+    // Within the span the loader allows, so that distances to it stay finite.
+    let position_ok =
+        |p: crate::math::Vec3| p.is_finite() && p.abs().max_element() <= MAX_WORLD_COORDINATE;
     let unit = |d: crate::math::Vec3| d.is_finite() && (d.length() - 1.0).abs() <= 1e-3;
     match l {
         Light::Point {
@@ -161,7 +167,10 @@ pub fn check_light(l: &Light) -> Result<()> {
             ..
         } => {
             if !position_ok(*position) {
-                return bad(format!("light `{name}`: position is not finite"));
+                return bad(format!(
+                    "light `{name}`: position {position} is not finite or lies beyond \
+                     ±{MAX_WORLD_COORDINATE:e} m"
+                ));
             }
             check_rgb(&format!("light `{name}`: intensity"), *intensity)
         }
@@ -174,7 +183,10 @@ pub fn check_light(l: &Light) -> Result<()> {
             ..
         } => {
             if !position_ok(*position) {
-                return bad(format!("light `{name}`: position is not finite"));
+                return bad(format!(
+                    "light `{name}`: position {position} is not finite or lies beyond \
+                     ±{MAX_WORLD_COORDINATE:e} m"
+                ));
             }
             if !unit(*direction) {
                 return bad(format!("light `{name}`: direction must be unit length"));
@@ -228,8 +240,15 @@ pub fn check_mesh(m: &Mesh, materials: usize) -> Result<()> {
             ));
         }
         let [a, b, c] = m.corners(t);
-        if (b - a).cross(c - a).length_squared() == 0.0 {
+        let area2 = (b - a).cross(c - a).length_squared();
+        if area2 == 0.0 {
             return bad(format!("mesh `{name}`: triangle {t} has zero area"));
+        }
+        // Its normal would come out zero, as the loader's degenerate test knows.
+        if !area2.is_finite() {
+            return bad(format!(
+                "mesh `{name}`: triangle {t} is so large that its area overflows"
+            ));
         }
     }
     if let Some(normals) = &m.normals

@@ -6,6 +6,7 @@ use std::path::Path;
 use gltf::json;
 use gltf::json::validation::{Error as ValidationError, Validate};
 
+use super::limits::ByteBudget;
 use crate::error::{Error, Result};
 
 /// glTF extensions raymap can honour when a file lists them in `extensionsRequired`.
@@ -125,7 +126,12 @@ fn split_glb<'b>(path: &Path, bytes: &'b [u8]) -> Result<(&'b [u8], Option<&'b [
 /// Parses `bytes` (the content of `path`) and validates it: unsupported required
 /// extensions give [`Error::UnsupportedExtension`], anything else malformed
 /// [`Error::GltfParse`].
-pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Document> {
+///
+/// The parsed document is spent from `budget` before it is built: 256 bytes for every
+/// `{` and `[` of the JSON (a parsed glTF object takes about that much, and a few bytes of
+/// `{},` would otherwise make a node of 240 bytes) plus twice the JSON's length for the
+/// numbers and strings.
+pub(crate) fn parse(path: &Path, bytes: &[u8], budget: &ByteBudget) -> Result<Document> {
     if bytes.is_empty() {
         return Err(parse_error(path, "the file is empty"));
     }
@@ -154,8 +160,22 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Document> {
         .iter()
         .rposition(|&b| b != 0)
         .map_or(0, |i| i + 1);
-    let root: json::Root = json::deserialize::from_slice(&json_bytes[..end])
-        .map_err(|e| parse_error(path, e.to_string()))?;
+    let json_bytes = &json_bytes[..end];
+    let containers = json_bytes
+        .iter()
+        .filter(|&&b| b == b'{' || b == b'[')
+        .count() as u64;
+    budget
+        .spend(
+            containers * 256 + json_bytes.len() as u64 * 2,
+            &format!("the parsed JSON ({containers} objects and arrays)"),
+        )
+        .map_err(|what| Error::InvalidScene {
+            path: path.to_path_buf(),
+            what,
+        })?;
+    let root: json::Root =
+        json::deserialize::from_slice(json_bytes).map_err(|e| parse_error(path, e.to_string()))?;
     // Refuse required extensions we cannot honour.
     if let Some(ext) = root
         .extensions_required
@@ -230,6 +250,31 @@ fn validate(path: &Path, root: &json::Root) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Parses with a budget no test file reaches.
+    fn parse(path: &Path, bytes: &[u8]) -> Result<Document> {
+        super::parse(path, bytes, &ByteBudget::new(1 << 30))
+    }
+
+    #[test]
+    fn the_parsed_json_is_spent_first() {
+        // A few bytes per object would make a node of hundreds of bytes each.
+        let nodes = "{},".repeat(100_000);
+        let json = format!(
+            r#"{{"asset": {{"version": "2.0"}}, "nodes": [{}{{}}]}}"#,
+            nodes
+        );
+        let small = ByteBudget::new(1 << 20);
+        let e = super::parse(Path::new("t.gltf"), json.as_bytes(), &small)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("objects and arrays") && e.contains("--max-load-bytes"),
+            "{e}"
+        );
+        assert!(parse(Path::new("t.gltf"), json.as_bytes()).is_ok());
+    }
 
     const MINIMAL: &str = r#"{"asset":{"version":"2.0"}}"#;
 

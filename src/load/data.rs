@@ -11,7 +11,7 @@ use gltf::json;
 use gltf::json::accessor::{ComponentType, Type};
 use gltf::json::validation::Checked;
 
-use super::file_access::{AssetAccess, ReadError, read_regular_file};
+use super::file_access::{AssetAccess, ReadError};
 use super::limits::ByteBudget;
 use crate::error::{Error, Result};
 use crate::math::{Vec2, Vec3};
@@ -45,15 +45,13 @@ pub(crate) fn read_uri(
         return base64_decode(payload).map_err(|e| format!("invalid base64 in data URI: {e}"));
     }
     // Read an external file the rule allows, within what the budget has left.
-    let file = access.resolve(uri)?;
-    let bytes = read_regular_file(&file, budget.left()).map_err(|e| {
-        let hint = match e {
-            ReadError::TooLarge { .. } => {
-                " (what is left of LoadLimits::max_decoded_bytes, --max-load-bytes)"
-            }
-            _ => "",
-        };
-        format!("cannot read `{uri}` ({}): {e}{hint}", file.display())
+    let (_, bytes) = access.read(uri, budget.left()).map_err(|e| match e {
+        ReadError::Refused(m) => m,
+        ReadError::TooLarge { .. } => format!(
+            "cannot read `{uri}`: {e} (what is left of LoadLimits::max_decoded_bytes, \
+             --max-load-bytes)"
+        ),
+        other => format!("cannot read `{uri}`: {other}"),
     })?;
     budget.spend(bytes.len() as u64, &format!("`{uri}`"))?;
     Ok(bytes)

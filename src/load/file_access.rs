@@ -94,6 +94,25 @@ impl AssetAccess {
         Ok(canonical)
     }
 
+    /// Reads the file `uri` names, at most `limit` bytes: [`AssetAccess::resolve`], then an
+    /// open that never blocks, then, where the system tells which file was opened, the
+    /// folder rule once more on that file (a link swapped in after the check must not lead
+    /// outside). Returns the file's path and bytes.
+    ///
+    /// # Errors
+    /// A message naming the URI, as [`AssetAccess::resolve`] gives, or saying why the file
+    /// could not be read.
+    pub(crate) fn read(&self, uri: &str, limit: u64) -> Result<(PathBuf, Vec<u8>), ReadError> {
+        let file = self.resolve(uri).map_err(ReadError::Refused)?;
+        let opened = open_regular(&file)?;
+        if let Some(actual) = opened_path(&opened)
+            && !self.allows(&actual)
+        {
+            return Err(ReadError::Refused(self.outside(uri, &actual)));
+        }
+        Ok((file, read_limited(opened, limit)?))
+    }
+
     /// True when `path` (absolute, without `..`) lies in an allowed folder.
     fn allows(&self, path: &Path) -> bool {
         path.starts_with(&self.scene_dir)
@@ -171,9 +190,11 @@ pub(crate) fn percent_decode(s: &str) -> String {
     String::from_utf8(out).unwrap_or_else(|_| s.to_owned())
 }
 
-/// Why [`read_regular_file`] failed.
+/// Why [`read_regular_file`] or [`AssetAccess::read`] failed.
 #[derive(Debug)]
 pub(crate) enum ReadError {
+    /// The folder rule refuses the URI (the message names it).
+    Refused(String),
     /// Opening or reading failed.
     Io(std::io::Error),
     /// The path is not a regular file (a folder, FIFO, device, socket).
@@ -190,6 +211,7 @@ pub(crate) enum ReadError {
 impl std::fmt::Display for ReadError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            ReadError::Refused(m) => write!(f, "{m}"),
             ReadError::Io(e) => write!(f, "{e}"),
             ReadError::NotRegular => write!(f, "not a regular file"),
             ReadError::TooLarge { size, limit } => {
@@ -208,6 +230,12 @@ impl std::fmt::Display for ReadError {
 /// and the open handle is checked again (the path may have changed in between). A file
 /// that grows while it is read is cut at `limit + 1` bytes and refused.
 pub(crate) fn read_regular_file(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
+    let file = open_regular(path)?;
+    read_limited(file, limit)
+}
+
+/// Opens the regular file at `path` for reading, never blocking.
+fn open_regular(path: &Path) -> Result<std::fs::File, ReadError> {
     let meta = std::fs::metadata(path).map_err(ReadError::Io)?;
     if !meta.is_file() {
         return Err(ReadError::NotRegular);
@@ -221,17 +249,19 @@ pub(crate) fn read_regular_file(path: &Path, limit: u64) -> Result<Vec<u8>, Read
         options.custom_flags(libc::O_NONBLOCK);
     }
     let file = options.open(path).map_err(ReadError::Io)?;
-    let meta = file.metadata().map_err(ReadError::Io)?;
-    if !meta.is_file() {
+    if !file.metadata().map_err(ReadError::Io)?.is_file() {
         return Err(ReadError::NotRegular);
     }
-    if meta.len() > limit {
-        return Err(ReadError::TooLarge {
-            size: meta.len(),
-            limit,
-        });
+    Ok(file)
+}
+
+/// Reads all of `file`, refusing more than `limit` bytes.
+fn read_limited(file: std::fs::File, limit: u64) -> Result<Vec<u8>, ReadError> {
+    let size = file.metadata().map_err(ReadError::Io)?.len();
+    if size > limit {
+        return Err(ReadError::TooLarge { size, limit });
     }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    let mut bytes = Vec::with_capacity(size as usize);
     file.take(limit.saturating_add(1))
         .read_to_end(&mut bytes)
         .map_err(ReadError::Io)?;
@@ -242,6 +272,21 @@ pub(crate) fn read_regular_file(path: &Path, limit: u64) -> Result<Vec<u8>, Read
         });
     }
     Ok(bytes)
+}
+
+/// The path the system says an open file has, where it can tell (Linux: the file's
+/// `/proc/self/fd` link); `None` elsewhere.
+fn opened_path(file: &std::fs::File) -> Option<PathBuf> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::io::AsRawFd;
+        std::fs::read_link(format!("/proc/self/fd/{}", file.as_raw_fd())).ok()
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = file;
+        None
+    }
 }
 
 #[cfg(test)]

@@ -5,9 +5,10 @@
 use std::cell::Cell;
 
 /// Upper bounds on what loading one glTF file may take. The defaults admit large real
-/// assets on a desktop machine while keeping a hostile file of a few kilobytes under
-/// about 1 GiB; raise them for bigger scenes (`--max-load-bytes`, `--max-texels`,
-/// `--max-instances`, `--max-triangles` on the command line).
+/// assets on a desktop machine while keeping what a hostile file of a few kilobytes can
+/// make the loader and the BVH builds take to a couple of GiB; raise them for bigger
+/// scenes (`--max-load-bytes`, `--max-texels`, `--max-instances`, `--max-triangles`,
+/// `--max-emissive-triangles` on the command line).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LoadLimits {
     /// Bytes read and decoded for one file, summed: the file itself, its buffers (files
@@ -22,8 +23,11 @@ pub struct LoadLimits {
     pub max_instances: usize,
     /// Triangles over the scene's distinct meshes (an instanced mesh counts once).
     /// Default 2²² = 4,194,304: building the BVHs takes about 350 bytes a triangle at
-    /// its peak, so the default keeps a scene under about 1.5 GB.
+    /// its peak, so the default keeps the mesh BVHs' build under about 1.5 GB.
     pub max_triangles: usize,
+    /// Emissive triangles as placed: each instance of a mesh counts its emissive
+    /// triangles, as each becomes a light. Default 2²⁰ = 1,048,576.
+    pub max_emissive_triangles: usize,
 }
 
 impl Default for LoadLimits {
@@ -33,6 +37,7 @@ impl Default for LoadLimits {
             max_texels: 1 << 26,
             max_instances: 1 << 21,
             max_triangles: 1 << 22,
+            max_emissive_triangles: 1 << 20,
         }
     }
 }

@@ -196,6 +196,10 @@ fn decode_image(ctx: &Ctx<'_>, index: usize, user: &str) -> Result<Texture> {
             })
             .collect()
     } else {
+        // 16-bit and float images pass through an f32 copy while they convert.
+        ctx.budget
+            .spend(texels * TEXEL_BYTES, &format!("{what}: its float copy"))
+            .map_err(|m| ctx.invalid(m))?;
         let rgb = decoded.into_rgb32f();
         rgb.pixels()
             .map(|p| Rgb::new(p.0[0], p.0[1], p.0[2]).map(|c| srgb_to_linear(c.clamp(0.0, 1.0))))

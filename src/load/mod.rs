@@ -108,6 +108,10 @@ fn read_error(path: &Path, e: ReadError) -> Error {
             path: path.to_path_buf(),
             source,
         },
+        ReadError::Refused(what) => Error::InvalidScene {
+            path: path.to_path_buf(),
+            what,
+        },
         ReadError::NotRegular => Error::InvalidScene {
             path: path.to_path_buf(),
             what: "cannot read the file: not a regular file".into(),
@@ -142,7 +146,15 @@ pub(crate) fn label(kind: &str, index: usize, name: Option<&str>) -> String {
 ///   [`SUPPORTED_REQUIRED_EXTENSIONS`];
 /// - [`Error::Buffer`] when a buffer cannot be loaded or is shorter than its `byteLength`,
 ///   or a buffer view or accessor reaches outside its data;
-/// - [`Error::InvalidSetting`] when `opts.scene` names a scene the file does not have;
+/// - [`Error::InvalidSetting`] when `opts.scene` names a scene the file does not have, or
+///   the scene's folder or `opts.asset_root` cannot be resolved;
+/// - [`Error::Buffer`] or [`Error::InvalidScene`] naming the URI when a buffer or image
+///   URI is refused (absolute, another scheme, outside the allowed folders, not a regular
+///   file);
+/// - [`Error::InvalidScene`] naming the limit and its flag when the file would take more
+///   than `opts.limits` allows (bytes read and decoded, texels, instances, triangles,
+///   emissive triangles), or when the node hierarchy is not strict trees or a mesh is
+///   placed beyond ±[`MAX_WORLD_COORDINATE`] metres;
 /// - [`Error::InvalidScene`] for a default scene index out of range, a non-finite or singular node
 ///   transform, an index out of its primitive's vertex range, a non-finite position, a
 ///   missing or undecodable image, and similar content errors (the message names the
@@ -159,7 +171,7 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         })?;
     let access = file_access::AssetAccess::new(path, opts.asset_root.as_deref())
         .map_err(|e| Error::InvalidSetting(format!("{}: {e}", path.display())))?;
-    let container::Document { root, blob } = container::parse(path, &bytes)?;
+    let container::Document { root, blob } = container::parse(path, &bytes, &budget)?;
     drop(bytes);
     let mut warnings: Vec<String> = root
         .extensions_used
@@ -220,31 +232,41 @@ pub fn load_scene(path: &Path, opts: &LoadOptions) -> Result<Scene> {
         )));
     }
     let anims = animation::summarise(&mut ctx)?;
-    // Measure the world-space bounds tightly, vertex by vertex.
+    // The placed meshes' boxes: their reach, the bounds, the emitters. This is a pass
+    // over instances, not over every placed vertex (a mesh placed many times would cost
+    // instances × vertices); the engine measures placements the same way.
+    let emissive_per_mesh: Vec<usize> = placed
+        .meshes
+        .iter()
+        .map(|mesh| {
+            mesh.triangle_materials
+                .iter()
+                .filter(|&&m| materials[m as usize].is_emissive())
+                .count()
+        })
+        .collect();
     let mut bounds = Aabb::EMPTY;
-    let mut emissive_triangles = 0;
+    let mut emissive_triangles = 0usize;
     for inst in &placed.instances {
         let mesh = &placed.meshes[inst.mesh as usize];
-        for (t, &m) in mesh.triangles.iter().zip(&mesh.triangle_materials) {
-            for &i in t {
-                let world = inst
-                    .world_from_object
-                    .transform_point3(mesh.positions[i as usize]);
-                // NaN (∞ − ∞ in the transform) is refused too: max_element skips it.
-                let reach = world.abs().max_element();
-                if !world.is_finite() || reach > MAX_WORLD_COORDINATE {
-                    return Err(ctx.invalid(format!(
-                        "node `{}`: world-space positions reach {reach:e} m, beyond the \
-                         ±{MAX_WORLD_COORDINATE:e} m raymap accepts (a transform or vertex \
-                         this large overflows f32 arithmetic)",
-                        inst.name
-                    )));
-                }
-                bounds = bounds.grow(world);
-            }
-            if materials[m as usize].is_emissive() {
-                emissive_triangles += 1;
-            }
+        let reach = mesh.reach_when_placed(&inst.world_from_object);
+        if reach > MAX_WORLD_COORDINATE {
+            return Err(ctx.invalid(format!(
+                "node `{}`: its mesh reaches {reach:e} m from the origin, beyond the \
+                 ±{MAX_WORLD_COORDINATE:e} m raymap accepts (a transform or vertex this large \
+                 overflows f32 arithmetic)",
+                inst.name
+            )));
+        }
+        bounds = bounds.union(mesh.bounds.transformed(&inst.world_from_object));
+        emissive_triangles += emissive_per_mesh[inst.mesh as usize];
+        // Each placed emitter is a light of its own (an entry of the light set).
+        if emissive_triangles > opts.limits.max_emissive_triangles {
+            return Err(ctx.invalid(format!(
+                "node `{}`: the scene places more than {} emissive triangles, the limit \
+                 (LoadLimits::max_emissive_triangles, --max-emissive-triangles)",
+                inst.name, opts.limits.max_emissive_triangles
+            )));
         }
     }
     if bounds.is_empty() {

@@ -139,10 +139,10 @@ pub(crate) fn place_scene(
     Ok(placed)
 }
 
-/// Checks the node hierarchy under the scene's `roots` before it is walked: a cycle is an
-/// error naming a node on it; a node under several parents, or a root listed twice or
-/// also someone's child, is placed once per occurrence, which glTF does not allow (its
-/// nodes form disjoint trees), so it is warned about.
+/// Checks the node hierarchy under the scene's `roots` before it is walked: a cycle, a
+/// node under several parents, and a root listed twice or also someone's child are each
+/// an error naming the node. glTF requires disjoint strict trees, and a walk of anything
+/// else would place nodes once per path to them.
 fn check_hierarchy(ctx: &mut Ctx<'_>, roots: &[json::Index<json::Node>]) -> Result<()> {
     let nodes = &ctx.root.nodes;
     let name = |i: usize| label("node", i, nodes.get(i).and_then(|n| n.name.as_deref()));
@@ -242,7 +242,7 @@ fn visit(
         .ok_or_else(|| ctx.invalid(format!("node {ni} does not exist")))?;
     let name = label("node", ni, node.name.as_deref());
     check_local(node, &name).map_err(|m| ctx.invalid(m))?;
-    // Guard the stack, and against exponential re-use of nodes under several parents.
+    // Guard the stack (the hierarchy is known to be strict trees without cycles).
     if depth >= MAX_DEPTH {
         return Err(ctx.invalid(format!(
             "{name}: the node hierarchy is deeper than {MAX_DEPTH} levels, the most raymap accepts"

@@ -26,6 +26,33 @@ impl Mesh {
         self.triangles[t].map(|i| self.positions[i as usize])
     }
 
+    /// How far from the origin the mesh's bounds reach when placed by `world_from_object`:
+    /// the largest |coordinate| over the eight transformed corners, metres; infinite when a
+    /// corner is not finite, 0 for a mesh without triangles. The loader and the engine hold
+    /// it to [`crate::scene::MAX_WORLD_COORDINATE`] alike.
+    #[must_use]
+    pub fn reach_when_placed(&self, world_from_object: &crate::math::Affine3A) -> f32 {
+        let b = self.bounds;
+        if b.is_empty() {
+            return 0.0;
+        }
+        (0..8).fold(0.0_f32, |reach, i| {
+            let corner = crate::math::Vec3::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            );
+            let world = world_from_object.transform_point3(corner);
+            // max_element skips NaN, so a non-finite corner is made infinite explicitly.
+            let far = if world.is_finite() {
+                world.abs().max_element()
+            } else {
+                f32::INFINITY
+            };
+            reach.max(far)
+        })
+    }
+
     /// Recomputes [`Mesh::bounds`] from the triangles.
     pub fn update_bounds(&mut self) {
         self.bounds = Aabb::from_points(
