@@ -14,6 +14,7 @@ mod blas;
 mod ploc;
 mod tlas;
 mod tri_box;
+mod twins;
 mod watertight;
 
 pub use blas::MeshBvh;

@@ -2,6 +2,7 @@ use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::{BvhBuildParams, bvh2::Bvh2, ray::RayHit};
 
 use crate::accel::blas::positive_zeros;
+use crate::accel::twins::Twins;
 use crate::accel::{Hit, MeshBvh, ploc, triangle_overlaps_box};
 use crate::math::{Aabb, Ray};
 
@@ -19,6 +20,8 @@ struct TopInstance {
 pub struct SceneAccel {
     meshes: Vec<MeshBvh>,
     instances: Vec<TopInstance>,
+    /// The groups of coincident instances; the top level holds each group's leader only.
+    twins: Twins,
     top: Bvh2,
     /// Build settings of the mesh BVHs, reused for meshes added later so that they get the
     /// same tree (and so the same hits at shared edges) as in a fresh build.
@@ -69,10 +72,12 @@ impl SceneAccel {
                     .transformed(&world_from_object),
             })
             .collect();
-        let top = build_top(&instances);
+        let twins = Twins::new(instances.iter().map(|i| (i.mesh, &i.world_from_object)));
+        let top = build_top(&instances, &twins);
         SceneAccel {
             meshes,
             instances,
+            twins,
             top,
             params,
         }
@@ -107,7 +112,12 @@ impl SceneAccel {
                     .transformed(&world_from_object),
             })
             .collect();
-        self.top = build_top(&self.instances);
+        self.twins = Twins::new(
+            self.instances
+                .iter()
+                .map(|i| (i.mesh, &i.world_from_object)),
+        );
+        self.top = build_top(&self.instances, &self.twins);
     }
 
     /// Number of instances.
@@ -135,16 +145,29 @@ impl SceneAccel {
     }
 
     /// Moves instance `i` to `world_from_object`. Only the instance's leaf of the top
-    /// level is updated (detached and re-inserted); the mesh BVHs are untouched.
+    /// level is updated (detached and re-inserted), and the leaves of twins whose lead
+    /// changes (see `twins.rs`); the mesh BVHs are untouched.
     pub fn set_instance_transform(&mut self, i: usize, world_from_object: Affine3A) {
+        let was_leader = self.twins.is_leader(i as u32);
         let inst = &mut self.instances[i];
         inst.world_from_object = world_from_object;
         inst.object_from_world = world_from_object.inverse();
         inst.world_bounds = self.meshes[inst.mesh as usize]
             .bounds()
             .transformed(&world_from_object);
-        let b = top_box(inst);
-        self.top.move_primitive(b, i as u32);
+        let changes = self.twins.place(i as u32, inst.mesh, &world_from_object);
+        // Leaves are added before any is taken away, so the top level never empties.
+        if was_leader && self.twins.is_leader(i as u32) {
+            self.top
+                .move_primitive(top_box(&self.instances[i]), i as u32);
+        }
+        for &g in &changes.gained {
+            self.top
+                .insert_primitive(top_box(&self.instances[g as usize]), g);
+        }
+        for &l in &changes.lost {
+            self.top.remove_primitive(l);
+        }
     }
 
     /// The closest hit of `ray` (unit direction) with `t` in (0, `ray.t_max`).
@@ -246,12 +269,16 @@ impl SceneAccel {
                 if !inst.world_bounds.overlaps(query) {
                     continue;
                 }
+                // The leader stands for its twins, which overlap the box alike.
+                let twins = self.twins.members(i);
                 let local = query.transformed(&inst.object_from_world);
                 self.meshes[inst.mesh as usize].for_each_candidate(&local, |tri, corners| {
                     let world =
                         corners.map(|p| Vec3::from(inst.world_from_object.transform_point3a(p)));
                     if triangle_overlaps_box(world, query) {
-                        f(i, tri);
+                        for &twin in twins {
+                            f(twin, tri);
+                        }
                     }
                 });
             }
@@ -294,15 +321,25 @@ fn top_box(inst: &TopInstance) -> obvhs::aabb::Aabb {
     obvhs::aabb::Aabb::new(Vec3A::from(b.min - pad), Vec3A::from(b.max + pad))
 }
 
-/// A top level with one instance per leaf, so single instances can be moved in place.
-fn build_top(instances: &[TopInstance]) -> Bvh2 {
+/// A top level with one instance per leaf, so single instances can be moved in place,
+/// holding only the leaders of groups of twins (built over every instance, then the
+/// other twins' leaves taken out, so primitive ids stay instance indices).
+fn build_top(instances: &[TopInstance], twins: &Twins) -> Bvh2 {
     let boxes: Vec<obvhs::aabb::Aabb> = instances.iter().map(top_box).collect();
     if boxes.is_empty() {
         return Bvh2::default();
     }
     let mut params = BvhBuildParams::fast_build();
     params.max_prims_per_leaf = 1;
-    ploc::build_bvh2(&boxes, params)
+    let mut top = ploc::build_bvh2(&boxes, params);
+    if !twins.all_single() {
+        for i in 0..instances.len() as u32 {
+            if !twins.is_leader(i) {
+                top.remove_primitive(i);
+            }
+        }
+    }
+    top
 }
 
 #[cfg(test)]
@@ -450,5 +487,52 @@ mod tests {
         assert_eq!(a.intersect(&ray).map(|h| h.instance), Some(1));
         assert_eq!(a.instance_transform(1), xf);
         assert_eq!(a.instance_mesh(1), 1);
+    }
+
+    /// Twins moved in, out of and between groups: hits, shadow tests and box overlaps
+    /// equal a brute-force pass over every instance, and a fresh build, throughout.
+    #[test]
+    fn twins_answer_as_every_instance_would() {
+        let (p, t) = coincident();
+        let spot = |k: u32| {
+            Affine3A::from_rotation_translation(
+                glam::Quat::from_rotation_z(0.1 * k as f32),
+                Vec3::new(0.7 * k as f32, 0.3 * k as f32, 0.0),
+            )
+        };
+        let n = 24;
+        let mut rng = CounterRng::new(Domain::Misc, 17, 0, 0);
+        let mut xfs: Vec<Affine3A> = (0..n).map(|i| spot(i % 3)).collect();
+        let mut moved =
+            SceneAccel::new([(p.as_slice(), t.as_slice())], xfs.iter().map(|&x| (0, x)));
+        for step in 0..60 {
+            let i = (rng.next_f32() * n as f32) as usize % n as usize;
+            xfs[i] = spot((rng.next_f32() * 4.0) as u32);
+            moved.set_instance_transform(i, xfs[i]);
+            let fresh =
+                SceneAccel::new([(p.as_slice(), t.as_slice())], xfs.iter().map(|&x| (0, x)));
+            for _ in 0..60 {
+                let o = Vec3::new(rng.next_f32() * 4.0 - 1.0, 2.0, rng.next_f32() * 2.0 - 1.0);
+                let d = Vec3::new(rng.next_f32() - 0.5, -1.0, rng.next_f32() - 0.5).normalize();
+                let ray = Ray::new(o, d);
+                let brute = (0..n as usize)
+                    .filter_map(|k| moved.intersect_instance(k, &ray))
+                    .min_by(|a, b| (a.t, a.instance).partial_cmp(&(b.t, b.instance)).unwrap());
+                assert_eq!(moved.intersect(&ray), brute, "step {step}");
+                assert_eq!(fresh.intersect(&ray), brute, "step {step}");
+                assert_eq!(moved.occluded(&ray), brute.is_some());
+            }
+            let query = Aabb::new(Vec3::new(0.5, -0.5, -0.2), Vec3::new(1.5, 0.5, 0.2));
+            let mut got = Vec::new();
+            moved.overlap_box(&query, |i, tri| got.push((i, tri)));
+            got.sort_unstable();
+            let mut want = Vec::new();
+            for k in 0..n {
+                let one = SceneAccel::new([(p.as_slice(), t.as_slice())], [(0, xfs[k as usize])]);
+                one.overlap_box(&query, |_, tri| want.push((k, tri)));
+            }
+            want.sort_unstable();
+            assert_eq!(got, want, "step {step}");
+        }
     }
 }
