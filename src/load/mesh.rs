@@ -100,6 +100,7 @@ pub(crate) fn build_mesh(
         return Err(ctx.invalid(format!("{name}: morph weight {w} is not finite")));
     }
     let mut parts = Vec::new();
+    let mut triangles = 0usize;
     for (pi, prim) in gmesh.primitives.iter().enumerate() {
         let what = format!("{name} primitive {pi}");
         let Checked::Valid(mode) = prim.mode else {
@@ -121,6 +122,16 @@ pub(crate) fn build_mesh(
             default_material,
             uses_default,
         )? {
+            // Stop as soon as the mesh alone is over the limit, not once it is all decoded
+            // (a primitive list repeated thousands of times is cheap to write).
+            triangles += part.triangles.len();
+            if triangles > ctx.limits.max_triangles {
+                return Err(ctx.invalid(format!(
+                    "{name}: more than {} triangles by primitive {pi}, the limit \
+                     (LoadLimits::max_triangles, --max-triangles)",
+                    ctx.limits.max_triangles
+                )));
+            }
             parts.push(part);
         }
     }
