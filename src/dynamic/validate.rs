@@ -3,7 +3,7 @@
 
 use crate::color::Rgb;
 use crate::error::{Error, Result};
-use crate::math::{Aabb, Affine3A, Mat3};
+use crate::math::{Affine3A, Mat3};
 use crate::scene::{Light, MAX_WORLD_COORDINATE, Material, Mesh};
 
 fn bad<T>(what: String) -> Result<T> {
@@ -72,12 +72,7 @@ pub fn check_scene(scene: &crate::scene::Scene) -> Result<()> {
     for (i, m) in scene.meshes.iter().enumerate() {
         check_mesh(m, scene.materials.len()).map_err(|e| named(format!("mesh {i}"), e))?;
         // The placement check trusts the bounds: a hand-built mesh may not have them.
-        let mut fresh = Aabb::EMPTY;
-        for t in &m.triangles {
-            for &v in t {
-                fresh = fresh.grow(m.positions[v as usize]);
-            }
-        }
+        let fresh = m.triangle_bounds();
         let holds =
             fresh.is_empty() || (m.bounds.contains(fresh.min) && m.bounds.contains(fresh.max));
         if !holds {

@@ -92,6 +92,18 @@ impl Aabb {
         self.min.cmple(p).all() && p.cmple(self.max).all()
     }
 
+    /// The eight corners (bit 0 of the index picks x's max, bit 1 y's, bit 2 z's).
+    #[must_use]
+    pub fn corners(&self) -> [Vec3; 8] {
+        std::array::from_fn(|i| {
+            Vec3::new(
+                if i & 1 == 0 { self.min.x } else { self.max.x },
+                if i & 2 == 0 { self.min.y } else { self.max.y },
+                if i & 4 == 0 { self.min.z } else { self.max.z },
+            )
+        })
+    }
+
     /// The world box of this object-space box under `world_from_object` (bounds of the eight
     /// transformed corners).
     #[must_use]
@@ -99,12 +111,7 @@ impl Aabb {
         if self.is_empty() {
             return *self;
         }
-        (0..8).fold(Aabb::EMPTY, |b, i| {
-            let c = Vec3::new(
-                if i & 1 == 0 { self.min.x } else { self.max.x },
-                if i & 2 == 0 { self.min.y } else { self.max.y },
-                if i & 4 == 0 { self.min.z } else { self.max.z },
-            );
+        self.corners().iter().fold(Aabb::EMPTY, |b, &c| {
             b.grow(world_from_object.transform_point3(c))
         })
     }

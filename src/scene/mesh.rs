@@ -36,12 +36,7 @@ impl Mesh {
         if b.is_empty() {
             return 0.0;
         }
-        (0..8).fold(0.0_f32, |reach, i| {
-            let corner = crate::math::Vec3::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            );
+        b.corners().iter().fold(0.0_f32, |reach, &corner| {
             let world = world_from_object.transform_point3(corner);
             // max_element skips NaN, so a non-finite corner is made infinite explicitly.
             let far = if world.is_finite() {
@@ -53,12 +48,19 @@ impl Mesh {
         })
     }
 
-    /// Recomputes [`Mesh::bounds`] from the triangles.
-    pub fn update_bounds(&mut self) {
-        self.bounds = Aabb::from_points(
+    /// The bounds of the positions the triangles use, computed afresh (what
+    /// [`Mesh::bounds`] should hold).
+    #[must_use]
+    pub fn triangle_bounds(&self) -> Aabb {
+        Aabb::from_points(
             self.triangles
                 .iter()
                 .flat_map(|t| t.iter().map(|&i| self.positions[i as usize])),
-        );
+        )
+    }
+
+    /// Recomputes [`Mesh::bounds`] from the triangles.
+    pub fn update_bounds(&mut self) {
+        self.bounds = self.triangle_bounds();
     }
 }
