@@ -13,9 +13,9 @@ use obvhs::BvhBuildParams;
 use raymap::accel::{MeshBvh, SceneAccel};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Ray, Vec3};
-use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain, sample_uniform_sphere};
 use raymap::scene::Scene;
+use raymap::shading::PreparedScene;
 
 const RAYS: usize = 1 << 18;
 

@@ -37,8 +37,8 @@ use raymap::paths::StoredRay;
 use raymap::photon::{
     PathStart, PhotonSettings, TRACE_CHUNK, retrace_from, trace_batch_into, trace_photons,
 };
-use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain, sample_uniform_sphere};
+use raymap::shading::PreparedScene;
 
 const PATHS: u32 = 20_000;
 const RAW_RAYS: usize = 100_000;

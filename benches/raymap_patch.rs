@@ -17,7 +17,7 @@ use raymap::load::{LoadOptions, load_scene};
 use raymap::paths::{PathStore, RayKey, StoredRay};
 use raymap::photon::{PhotonSettings, trace_photons};
 use raymap::raymap::{RayMap, RayMapSettings};
-use raymap::render::PreparedScene;
+use raymap::shading::PreparedScene;
 
 const PATHS: u32 = 30_000;
 const EVERY: usize = 7;

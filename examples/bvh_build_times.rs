@@ -18,8 +18,8 @@ use obvhs::BvhBuildParams;
 use raymap::accel::{MeshBvh, SceneAccel};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::Ray;
-use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain, sample_uniform_sphere};
+use raymap::shading::PreparedScene;
 
 fn cube() -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let p = (0..8)

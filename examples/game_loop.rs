@@ -17,7 +17,7 @@ use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Affine3A, Vec3};
 use raymap::photon::{PhotonSettings, trace_photons};
 use raymap::raymap::RayMap;
-use raymap::render::PreparedScene;
+use raymap::shading::PreparedScene;
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);

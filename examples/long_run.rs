@@ -21,7 +21,7 @@ use raymap::engine::{Engine, EngineSettings};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Affine3A, Vec3};
 use raymap::photon::{PhotonSettings, trace_photons};
-use raymap::render::PreparedScene;
+use raymap::shading::PreparedScene;
 
 /// The system allocator, counting live heap bytes and their peak: the engine's own memory,
 /// apart from what the allocator keeps mapped.

@@ -46,10 +46,11 @@ use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap, RayMapSettings};
 use crate::render::{
-    DensityCache, DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene,
-    RenderSettings, render_density,
+    DensityCache, DensityMaps, DensitySettings, DensitySource, Neighbourhood, RenderSettings,
+    render_density,
 };
 use crate::scene::{Camera, Instance, Light, Material, Mesh, Scene};
+use crate::shading::PreparedScene;
 
 /// The render's cached density maps are dropped (and built afresh by the next render)
 /// instead of patched when an update replaced (removed plus added) more than 1/this of

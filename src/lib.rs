@@ -39,6 +39,7 @@ pub mod raymap;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod shading;
 
 pub use engine::{Engine, EngineSettings};
 pub use error::{Error, Result};

@@ -304,7 +304,7 @@ fn geometry_aov_reproduces_the_reference_edge_band() {
     let reference = raymap::image::Aov::read(&dir.join("aov.exr")).unwrap();
     let scene = raymap::load::load_scene(&dir.join("scene.gltf"), &Default::default()).unwrap();
     let camera = scene.camera_or_default(None, 1.0).unwrap();
-    let scene = raymap::render::PreparedScene::new(scene);
+    let scene = raymap::shading::PreparedScene::new(scene);
     let (w, h) = (reference.width, reference.height);
     let ours = raymap::render::geometry_aov(&scene, &camera, w as u32, h as u32);
     let ours = raymap::image::Aov::from_channels(Path::new("ours"), w, h, ours).unwrap();

@@ -6,10 +6,10 @@ use raymap::color::Rgb;
 use raymap::photon::PhotonSettings;
 use raymap::raymap::Metric;
 use raymap::render::{
-    DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene, RenderSettings,
-    render_density,
+    DensityMaps, DensitySettings, DensitySource, Neighbourhood, RenderSettings, render_density,
 };
 use raymap::scene::{Camera, Instance, Material, Mesh, Scene};
+use raymap::shading::PreparedScene;
 
 /// An icosphere of radius 1 seen from inside: every triangle emits `le` from both sides
 /// and reflects with albedo `albedo`.

@@ -12,9 +12,9 @@ use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Aabb, Affine3A, Vec3};
 use raymap::photon::{PhotonSettings, trace_photons};
 use raymap::raymap::{KnnQuery, KnnState, Metric, QueryScratch, RayMap};
-use raymap::render::PreparedScene;
 use raymap::sampling::{CounterRng, Domain};
 use raymap::scene::{Light, Material, Scene};
+use raymap::shading::PreparedScene;
 use raymap::{Error, dynamic::UpdateStats};
 
 fn bundled(name: &str) -> Scene {

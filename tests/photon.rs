@@ -12,8 +12,8 @@ use raymap::photon::{
     PathStart, PhotonSettings, PhotonStats, emit_photon, retrace_from, trace_batch_into,
     trace_path, trace_path_into, trace_photons, trace_photons_with_stats, trace_range_into,
 };
-use raymap::render::PreparedScene;
 use raymap::scene::{Instance, Light, Material, Mesh, Scene};
+use raymap::shading::PreparedScene;
 
 // ---------------------------------------------------------------------------------------
 // Scene helpers

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use raymap::image::{compare, read_exr};
 use raymap::load::{LoadOptions, load_scene};
-use raymap::render::{PreparedScene, RenderSettings, render_image};
+use raymap::render::{RenderSettings, render_image};
+use raymap::shading::PreparedScene;
 
 fn reference_dir() -> Option<PathBuf> {
     let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/cornell_box");

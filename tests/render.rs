@@ -2,8 +2,9 @@
 
 use glam::{Affine3A, Vec3};
 use raymap::color::Rgb;
-use raymap::render::{PreparedScene, RenderSettings, render_image};
+use raymap::render::{RenderSettings, render_image};
 use raymap::scene::{Camera, Instance, Light, Material, Mesh, Scene};
+use raymap::shading::PreparedScene;
 
 /// A closed axis-aligned box [-1, 1]³ with counter-clockwise faces pointing outwards.
 fn cube_mesh(material: u32) -> Mesh {

@@ -9,8 +9,8 @@ use raymap::photon::{PhotonSettings, trace_photons};
 use raymap::raymap::{
     Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery, RayMap, RayMapSettings,
 };
-use raymap::render::PreparedScene;
 use raymap::scene::{Instance, Light, Material, Mesh, Scene};
+use raymap::shading::PreparedScene;
 
 /// Half the partition's thickness, metres.
 const HALF_WALL: f32 = 0.005;

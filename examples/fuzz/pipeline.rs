@@ -14,10 +14,11 @@ use raymap::load::{LoadOptions, load_scene};
 use raymap::photon::PhotonSettings;
 use raymap::raymap::{Metric, RayMapSettings};
 use raymap::render::{
-    DensityMaps, DensitySettings, DensitySource, Neighbourhood, PreparedScene, RenderSettings,
-    render_density, render_image,
+    DensityMaps, DensitySettings, DensitySource, Neighbourhood, RenderSettings, render_density,
+    render_image,
 };
 use raymap::scene::{Camera, Scene};
+use raymap::shading::PreparedScene;
 use raymap::{Error, Result};
 
 use crate::case::{Integrator, Plan};

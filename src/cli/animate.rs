@@ -10,8 +10,9 @@ use raymap::image::{check_output_format, check_output_path, write_image};
 use raymap::load::load_scene;
 use raymap::photon::trace_photons;
 use raymap::raymap::RayMapSettings;
-use raymap::render::{DensitySource, PreparedScene, RenderSettings};
+use raymap::render::{DensitySource, RenderSettings};
 use raymap::scene::Camera;
+use raymap::shading::PreparedScene;
 
 use super::frames::{
     Timeline, check_parent_dir, ensure_parent_dir, frame_path, frames_arg, has_frame_number,

@@ -14,7 +14,8 @@ use raymap::math::{Aabb, Vec3};
 use raymap::photon::trace_photons;
 use raymap::photon::trace_photons_with_stats;
 use raymap::raymap::{KnnQuery, Neighbor, RayMap, RayMapSettings};
-use raymap::render::{PreparedScene, visible_points};
+use raymap::render::visible_points;
+use raymap::shading::PreparedScene;
 
 use super::frames::{Timeline, frames_arg, pose_engine};
 use super::options::{ExtensionArg, Integrator, SharedOptions};

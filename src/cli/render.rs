@@ -7,9 +7,10 @@ use clap::Args;
 use raymap::image::{ToneMap, ToneMapOptions, write_image};
 use raymap::load::load_scene;
 use raymap::render::{
-    DensityMaps, DensitySettings, DensitySource, PreparedScene, RenderSettings, RenderStats,
-    render_density, render_image,
+    DensityMaps, DensitySettings, DensitySource, RenderSettings, RenderStats, render_density,
+    render_image,
 };
+use raymap::shading::PreparedScene;
 
 use super::options::{Integrator, SharedOptions};
 use super::progress;

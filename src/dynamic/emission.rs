@@ -15,8 +15,8 @@ use rayon::prelude::*;
 
 use crate::paths::PathStore;
 use crate::photon::{NO_LIGHT, PhotonSettings, emit_photon};
-use crate::render::PreparedScene;
 use crate::scene::{Light, LightRef, LightSet};
+use crate::shading::PreparedScene;
 
 /// The outcome of the emission check.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

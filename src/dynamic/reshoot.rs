@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use crate::dynamic::cuts::Cuts;
 use crate::paths::{PathStore, RayKey, StoredRay};
 use crate::photon::{PathStart, PhotonSettings, trace_batch_into};
-use crate::render::PreparedScene;
+use crate::shading::PreparedScene;
 
 /// Paths traced by one parallel task.
 const PATHS_PER_TASK: usize = 128;

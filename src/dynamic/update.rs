@@ -13,8 +13,8 @@ use crate::math::Aabb;
 use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap};
-use crate::render::PreparedScene;
 use crate::scene::LightSet;
+use crate::shading::PreparedScene;
 
 /// The ray map is started afresh instead of patched when the rays replaced (removed plus
 /// added) are more than this fraction of the rays stored after the update. A patch

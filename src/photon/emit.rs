@@ -19,12 +19,12 @@ use std::f32::consts::PI;
 
 use crate::color::Rgb;
 use crate::math::{Frame, Vec2, Vec3, offset_origin};
-use crate::render::PreparedScene;
 use crate::sampling::{
     CounterRng, Domain, sample_concentric_disc, sample_cosine_hemisphere, sample_uniform_sphere,
     sample_uniform_triangle,
 };
 use crate::scene::{Light, LightRef, LightSet};
+use crate::shading::PreparedScene;
 
 /// The first ray of a photon path, before it is traced.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -13,7 +13,7 @@
 //!   [`trace_path`] gives path by path), and stores them in index order, so the store
 //!   does not depend on the number of threads.
 //!
-//! [`TransportMode::Importance`]: crate::render::TransportMode::Importance
+//! [`TransportMode::Importance`]: crate::shading::TransportMode::Importance
 
 pub mod emit;
 pub mod trace;
@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 use crate::color::Rgb;
 use crate::paths::{PathStore, StoredRay};
-use crate::render::PreparedScene;
+use crate::shading::PreparedScene;
 
 pub use emit::{Emission, emit_photon};
 pub use trace::{

@@ -39,9 +39,9 @@ use crate::math::{Ray, Vec3, offset_origin};
 use crate::paths::{RayFlags, StoredRay};
 use crate::photon::PhotonSettings;
 use crate::photon::emit::emit_photon;
-use crate::render::{Bsdf, PreparedScene, TransportMode};
 use crate::sampling::{CounterRng, Domain};
 use crate::scene::SurfaceInteraction;
+use crate::shading::{Bsdf, PreparedScene, TransportMode};
 
 /// Light index reported for a path of a scene without lights (it has no rays).
 pub const NO_LIGHT: u32 = u32::MAX;

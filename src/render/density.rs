@@ -15,8 +15,9 @@ use crate::photon::{PhotonSettings, trace_photons_with_stats};
 use crate::raymap::{
     Domain, KnnQuery, KnnState, Metric, Neighbor, QueryScratch, RangeQuery, RayMap, RayMapSettings,
 };
-use crate::render::{PreparedScene, RenderSettings, visible_points};
+use crate::render::{RenderSettings, visible_points};
 use crate::scene::Camera;
+use crate::shading::PreparedScene;
 
 /// Which structure gathers the rays for density estimation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -17,8 +17,9 @@ use super::density::{DensityMap, DensityMaps, DensityStats, Gather, is_caustic, 
 use crate::math::Aabb;
 use crate::paths::{PathStore, RayKey, StoredRay};
 use crate::raymap::RayMap;
-use crate::render::{DensitySettings, DensitySource, Neighbourhood, PreparedScene, RenderSettings};
+use crate::render::{DensitySettings, DensitySource, Neighbourhood, RenderSettings};
 use crate::scene::Camera;
+use crate::shading::PreparedScene;
 
 /// The two density ray maps over a store's rays (keys of that store), and the root box
 /// and extension they were built for.

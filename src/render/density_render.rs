@@ -18,11 +18,10 @@ use super::film::render_tiles;
 use crate::color::Rgb;
 use crate::image::Image;
 use crate::math::{Frame, Ray, Vec2, offset_origin};
-use crate::render::{
-    Bsdf, PreparedScene, RenderSettings, VisiblePoint, first_diffuse_hit, sample_light,
-};
+use crate::render::{RenderSettings, VisiblePoint, first_diffuse_hit};
 use crate::sampling::{CounterRng, Domain, sample_cosine_hemisphere};
 use crate::scene::Camera;
+use crate::shading::{Bsdf, PreparedScene, sample_light};
 
 /// Per-thread time accounting, nanoseconds.
 #[derive(Default)]

@@ -6,9 +6,10 @@ use rayon::prelude::*;
 use crate::color::Rgb;
 use crate::image::Image;
 use crate::math::Vec2;
-use crate::render::{PathTracer, PreparedScene};
+use crate::render::PathTracer;
 use crate::sampling::{CounterRng, Domain};
 use crate::scene::Camera;
+use crate::shading::PreparedScene;
 
 /// Image and sampling settings of a render.
 #[derive(Clone, Debug, PartialEq)]

@@ -8,8 +8,8 @@ use rayon::prelude::*;
 
 use crate::image::Channels;
 use crate::math::Vec2;
-use crate::render::PreparedScene;
 use crate::scene::Camera;
+use crate::shading::PreparedScene;
 
 /// Sub-pixel samples per axis.
 const GRID: u32 = 4;

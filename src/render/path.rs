@@ -1,7 +1,7 @@
 use crate::color::Rgb;
 use crate::math::{Ray, offset_origin};
-use crate::render::{Bsdf, PreparedScene, TransportMode, sample_light};
 use crate::sampling::{CounterRng, power_heuristic};
+use crate::shading::{Bsdf, PreparedScene, TransportMode, sample_light};
 
 /// The reference path tracer: unbiased, with next-event estimation on every light,
 /// multiple importance sampling (power heuristic) between light and BSDF sampling for

@@ -1,8 +1,8 @@
 use crate::color::Rgb;
 use crate::math::{Ray, Vec2, Vec3, offset_origin};
-use crate::render::{Bsdf, PreparedScene, TransportMode};
 use crate::sampling::CounterRng;
 use crate::scene::{Camera, SurfaceInteraction};
+use crate::shading::{Bsdf, PreparedScene, TransportMode};
 
 /// The first diffuse surface point seen through a pixel sample, after any chain of specular
 /// bounces (mirrors, glass).

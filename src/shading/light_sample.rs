@@ -1,6 +1,6 @@
+use super::PreparedScene;
 use crate::color::Rgb;
 use crate::math::{Ray, Vec2, Vec3, offset_origin};
-use crate::render::PreparedScene;
 use crate::sampling::sample_uniform_triangle;
 use crate::scene::{Light, LightRef};
 
