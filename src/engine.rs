@@ -38,16 +38,21 @@ use std::sync::{Arc, Mutex, PoisonError};
 use crate::dynamic::validate::{
     check_light, check_material, check_mesh, check_placement, check_scene, check_transform,
 };
-use crate::dynamic::{ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes};
+use crate::dynamic::{
+    ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes, swept_box,
+};
 use crate::error::{Error, Result};
+use crate::frame_cache::{
+    FrameCache, FrameChanges, FrameInputs, FrameStats, GatherRule, Quantum, RestRadius,
+};
 use crate::image::Image;
 use crate::math::Affine3A;
 use crate::paths::PathStore;
 use crate::photon::{PhotonSettings, trace_photons};
 use crate::raymap::{QueryScratch, RayMap, RayMapSettings};
 use crate::render::{
-    DensityCache, DensityMaps, DensitySettings, DensitySource, Neighbourhood, RenderSettings,
-    render_density,
+    DensityCache, DensityMaps, DensitySettings, DensitySource, DensityStats, Neighbourhood,
+    RenderSettings, render_density,
 };
 use crate::scene::{Camera, Instance, Light, Material, Mesh, Scene};
 use crate::shading::PreparedScene;
@@ -68,6 +73,10 @@ pub struct EngineSettings {
     /// Check every update's search against the exact test applied to every stored ray
     /// ([`UpdateStats::cross_check`]); slow, for tests.
     pub cross_check: bool,
+    /// Keep the indirect photon rays of the scene as given to [`Engine::new`] (the rest
+    /// pose), from which [`Estimate::RestRadius`] takes its radii. Costs a copy of those
+    /// rays and a ray map over them; without it that estimate is refused.
+    pub keep_rest_rays: bool,
 }
 
 impl Default for EngineSettings {
@@ -77,6 +86,7 @@ impl Default for EngineSettings {
             photons: PhotonSettings::default(),
             ray_map: RayMapSettings::DEFAULT,
             cross_check: false,
+            keep_rest_rays: true,
         }
     }
 }
@@ -150,6 +160,34 @@ pub struct NewObject {
     pub world_from_object: Affine3A,
 }
 
+/// How [`Engine::render`] estimates density from the photon rays.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Estimate {
+    /// The classic estimate: the k nearest rays at every point, queried again every frame
+    /// (any changed ray may move a neighbourhood's radius).
+    #[default]
+    Knn,
+    /// An updatable estimate: each point's radius is the k-th nearest distance among the
+    /// indirect rays of the rest pose ([`EngineSettings::keep_rest_rays`]), and the rays
+    /// within it are summed exactly, so a render after edits recomputes only the samples
+    /// and terms the edits reached (see [`crate::frame_cache`]); caustics use the k
+    /// nearest caustic rays within that radius. Needs the ray map, k nearest neighbours
+    /// and no final gathering.
+    RestRadius,
+}
+
+/// An image from [`Engine::render`] with what the render did.
+#[derive(Clone, Debug)]
+pub struct Rendered {
+    /// The image, linear RGB radiance.
+    pub image: Image,
+    /// Per-phase figures of a classic render ([`Estimate::Knn`]).
+    pub density: Option<DensityStats>,
+    /// What an incremental render ([`Estimate::RestRadius`]) recomputed, and its time per
+    /// phase.
+    pub frame: Option<FrameStats>,
+}
+
 /// Density-render options for [`Engine::render`]; the photons are the engine's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderOptions {
@@ -164,6 +202,8 @@ pub struct RenderOptions {
     /// Extend rays by each kNN estimate's own radius, capped by the ray map's extension
     /// ([`DensitySettings::radius_extension`]).
     pub radius_extension: bool,
+    /// The density estimate.
+    pub estimate: Estimate,
 }
 
 /// A scene with its photon paths and ray map; see the module docs.
@@ -180,6 +220,12 @@ pub struct Engine {
     /// The density ray maps of the last render, patched by every update since (see
     /// [`DensityCache`]); `None` before the first render or after a restart.
     density: Mutex<Option<DensityCache>>,
+    /// The kept camera side of the last incremental render ([`Estimate::RestRadius`]).
+    frame: Mutex<Option<FrameCache>>,
+    /// What changed since that render (collected by every update while a frame is kept).
+    pending: Mutex<FrameChanges>,
+    /// The rest pose's indirect rays, for [`Estimate::RestRadius`].
+    rest: Option<RestRadius>,
     /// Id of each instance of the (edited) scene.
     ids: Vec<ObjectId>,
     /// Id of each instance of the scene the store was traced in (the accelerator's).
@@ -213,6 +259,28 @@ impl Engine {
     /// invertible or carries its mesh beyond ±[`crate::scene::MAX_WORLD_COORDINATE`]
     /// metres, an invalid light or material.
     pub fn new(scene: Scene, settings: EngineSettings) -> Result<Engine> {
+        Self::build(scene, settings, None)
+    }
+
+    /// [`Engine::new`] with the rest rays of another engine (its [`Engine::rest_radius`]),
+    /// so that [`Estimate::RestRadius`] renders of this engine's scene equal those of the
+    /// engine the rest rays came from — a fresh engine per frame of one animation.
+    ///
+    /// # Errors
+    /// As [`Engine::new`], and [`Error::InvalidSetting`] when the rest rays were indexed
+    /// with another ray extension.
+    pub fn with_rest(scene: Scene, settings: EngineSettings, rest: RestRadius) -> Result<Engine> {
+        if rest.extension().to_bits() != settings.ray_map.extension.to_bits() {
+            return Err(Error::InvalidSetting(format!(
+                "the rest rays were indexed with a ray extension of {} m, not {} m",
+                rest.extension(),
+                settings.ray_map.extension
+            )));
+        }
+        Self::build(scene, settings, Some(rest))
+    }
+
+    fn build(scene: Scene, settings: EngineSettings, rest: Option<RestRadius>) -> Result<Engine> {
         let ext = settings.ray_map.extension;
         if !(ext.is_finite() && ext >= 0.0) {
             return Err(Error::InvalidSetting(format!(
@@ -256,7 +324,15 @@ impl Engine {
         let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
             .map(ObjectId)
             .collect();
+        let rest = rest.or_else(|| {
+            settings
+                .keep_rest_rays
+                .then(|| RestRadius::new(&store, prepared.scene.bounds(), ext))
+        });
         Ok(Engine {
+            frame: Mutex::new(None),
+            pending: Mutex::new(FrameChanges::default()),
+            rest,
             traced_materials: prepared.scene.materials.clone(),
             traced_lights: prepared.scene.punctual_lights.clone(),
             next_id: ids.len() as u64,
@@ -271,6 +347,13 @@ impl Engine {
             density: Mutex::new(None),
             edited: false,
         })
+    }
+
+    /// The rest pose's indirect rays ([`EngineSettings::keep_rest_rays`]), to share with a
+    /// fresh engine of the same animation ([`Engine::with_rest`]).
+    #[must_use]
+    pub fn rest_radius(&self) -> Option<&RestRadius> {
+        self.rest.as_ref()
     }
 
     /// The settings the engine was made with.
@@ -555,11 +638,56 @@ impl Engine {
         out
     }
 
+    /// True when an object that changed (moved, added or removed) emits light, or a
+    /// changed material emits light before or after the change: the light set's points
+    /// move or its powers change.
+    fn emitters_changed(&self, changes: &SceneChanges) -> bool {
+        let scene = &self.prepared.scene;
+        let emits = |mesh: u32| {
+            scene.meshes.get(mesh as usize).is_some_and(|m| {
+                m.triangle_materials
+                    .iter()
+                    .any(|&t| scene.materials[t as usize].is_emissive())
+            })
+        };
+        let traced_emits = |mesh: u32| {
+            scene.meshes.get(mesh as usize).is_some_and(|m| {
+                m.triangle_materials.iter().any(|&t| {
+                    self.traced_materials
+                        .get(t as usize)
+                        .is_some_and(Material::is_emissive)
+                })
+            })
+        };
+        changes.objects.iter().any(|c| {
+            c.old
+                .is_some_and(|(i, _)| traced_emits(self.prepared.accel.instance_mesh(i as usize)))
+                || c.new
+                    .is_some_and(|i| emits(scene.instances[i as usize].mesh))
+        }) || changes.materials.iter().any(|&m| {
+            scene.materials[m as usize].is_emissive()
+                || self.traced_materials[m as usize].is_emissive()
+        }) || (changes.instances_changed
+            && self
+                .prepared
+                .lights
+                .lights
+                .iter()
+                .any(|l| matches!(l, crate::scene::LightRef::Area { .. })))
+    }
+
     /// Brings the accelerator, the light set, the photon paths and the ray map up to date
     /// with the edits since the last update, reshooting only the paths they affect (see
     /// [`crate::dynamic`]). Afterwards the store equals a full retrace of the current scene.
     pub fn update(&mut self) -> Result<UpdateStats> {
         let changes = self.changes();
+        let keeps_frame = self
+            .frame
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner)
+            .is_some();
+        let old_lights = (keeps_frame && !changes.is_empty()).then(|| self.prepared.lights.clone());
+        let emitters_moved = keeps_frame && self.emitters_changed(&changes);
         let (stats, delta) = crate::dynamic::update(
             UpdateTarget {
                 prepared: &mut self.prepared,
@@ -579,6 +707,38 @@ impl Engine {
         );
         if !changes.is_empty() {
             self.map_restarted = stats.map_rebuilt;
+        }
+        if keeps_frame && !changes.is_empty() {
+            let root = self.map.bounds();
+            let accel = &self.prepared.accel;
+            let lights = !changes.lights.is_empty()
+                || emitters_moved
+                || old_lights.is_none_or(|old| {
+                    !crate::dynamic::changes::same_light_set(&old, &self.prepared.lights)
+                });
+            let (removed, added, rays_unknown) = match &delta {
+                StoreDelta::Replaced(r) => (
+                    r.removed.iter().map(|(_, ray)| *ray).collect(),
+                    r.added.iter().map(|(_, ray)| *ray).collect(),
+                    false,
+                ),
+                StoreDelta::Restarted => (Vec::new(), Vec::new(), true),
+            };
+            self.pending
+                .get_mut()
+                .unwrap_or_else(PoisonError::into_inner)
+                .merge(FrameChanges {
+                    swept: changes
+                        .objects
+                        .iter()
+                        .map(|c| swept_box(c, accel, &root))
+                        .collect(),
+                    materials: changes.materials.clone(),
+                    lights,
+                    removed,
+                    added,
+                    rays_unknown,
+                });
         }
         let cache = self
             .density
@@ -602,14 +762,25 @@ impl Engine {
         Ok(stats)
     }
 
-    /// Renders the current scene by direct visualization of density estimates
-    /// ([`render_density`]) from the engine's photon paths. With the ray map, k nearest
-    /// neighbours and no final gathering, the indirect and caustic trees are kept between
-    /// renders and patched by every update ([`DensityCache`]), so a render reuses the
-    /// refinement of the previous one; the image equals that of maps built afresh. Other
-    /// settings build their maps per call. Fails when edits are pending (call
-    /// [`Engine::update`] first) or the image settings are invalid.
-    pub fn render(&self, camera: &Camera, options: &RenderOptions) -> Result<Image> {
+    /// Renders the current scene by direct visualization of density estimates from the
+    /// engine's photon paths.
+    ///
+    /// With [`Estimate::Knn`] ([`render_density`]) and the ray map, k nearest neighbours
+    /// and no final gathering, the indirect and caustic trees are kept between renders and
+    /// patched by every update ([`DensityCache`]), so a render reuses the refinement of
+    /// the previous one; the image equals that of maps built afresh. Other settings build
+    /// their maps per call.
+    ///
+    /// With [`Estimate::RestRadius`] the render also keeps every pixel sample's camera
+    /// side, and the next render with the same camera and settings recomputes only the
+    /// samples and density terms the updates since reached ([`crate::frame_cache`]); its
+    /// image equals, bit for bit, a render of the same scene from scratch.
+    ///
+    /// # Errors
+    /// When edits are pending (call [`Engine::update`] first), the image settings are
+    /// invalid, or [`Estimate::RestRadius`] is asked without the rest rays or with
+    /// settings it does not serve.
+    pub fn render(&self, camera: &Camera, options: &RenderOptions) -> Result<Rendered> {
         if self.edited {
             return Err(Error::InvalidSetting(
                 "the scene was edited since the last update; call update() before render()".into(),
@@ -624,13 +795,12 @@ impl Engine {
             radius_extension: options.radius_extension,
             final_gather: options.final_gather,
         };
+        if options.estimate == Estimate::RestRadius {
+            return self.render_incremental(camera, options, &density);
+        }
         if DensityCache::serves(&density) {
-            let bounds = self.prepared.scene.bounds();
             let mut slot = self.density.lock().unwrap_or_else(PoisonError::into_inner);
-            let cache = match slot.take() {
-                Some(c) if c.fits(bounds, density.extension) => c,
-                _ => DensityCache::new(&self.store, bounds, density.extension),
-            };
+            let cache = self.take_density_cache(&mut slot, density.extension);
             let mut maps = DensityMaps::from_cache(
                 &self.prepared,
                 Arc::clone(&self.store),
@@ -640,8 +810,13 @@ impl Engine {
                 &options.image,
             );
             let image = render_density(&self.prepared, &mut maps, camera, &options.image, &|_| {});
+            let stats = maps.stats().clone();
             *slot = maps.into_cache();
-            return Ok(image);
+            return Ok(Rendered {
+                image,
+                density: Some(stats),
+                frame: None,
+            });
         }
         let mut maps = DensityMaps::from_store(
             &self.prepared,
@@ -650,12 +825,87 @@ impl Engine {
             camera,
             &options.image,
         );
-        Ok(render_density(
-            &self.prepared,
-            &mut maps,
+        let image = render_density(&self.prepared, &mut maps, camera, &options.image, &|_| {});
+        Ok(Rendered {
+            image,
+            density: Some(maps.stats().clone()),
+            frame: None,
+        })
+    }
+
+    /// The kept density maps if they fit the current scene, else new ones.
+    fn take_density_cache(&self, slot: &mut Option<DensityCache>, extension: f32) -> DensityCache {
+        let bounds = self.prepared.scene.bounds();
+        match slot.take() {
+            Some(c) if c.fits(bounds, extension) => c,
+            _ => DensityCache::new(&self.store, bounds, extension),
+        }
+    }
+
+    /// [`Engine::render`] with [`Estimate::RestRadius`].
+    fn render_incremental(
+        &self,
+        camera: &Camera,
+        options: &RenderOptions,
+        density: &DensitySettings,
+    ) -> Result<Rendered> {
+        let Some(rest) = &self.rest else {
+            return Err(Error::InvalidSetting(
+                "the rest-radius estimate needs the rest pose's rays (EngineSettings::keep_rest_rays)".into(),
+            ));
+        };
+        let (DensitySource::RayMap(metric), Neighbourhood::Nearest { k, caustic_k }, 0) =
+            (density.source, density.neighbourhood, density.final_gather)
+        else {
+            return Err(Error::InvalidSetting(
+                "the rest-radius estimate needs the ray map, k nearest neighbours and no final gathering".into(),
+            ));
+        };
+        let rule = GatherRule {
+            metric,
+            estimator: density.source.estimator(),
+            k,
+            caustic_k,
+            radius_extension: density.radius_extension,
+        };
+        let paths = self.store.path_count().max(1) as f64;
+        let quantum = Quantum::for_path_power(
+            f64::from(self.prepared.lights.total_power().average()) / paths,
+        );
+        let mut slot = self.density.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut maps = self.take_density_cache(&mut slot, density.extension);
+        let mut frame = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
+        let root = maps.maps().0.bounds();
+        let inputs = FrameInputs {
+            scene: &self.prepared,
             camera,
-            &options.image,
-            &|_| {},
-        ))
+            settings: &options.image,
+            rule,
+            store: &self.store,
+            maps: &mut maps,
+            rest,
+            quantum,
+        };
+        let (image, stats) = match frame.as_mut() {
+            Some(f) if f.serves(camera, &options.image, &rule, root) => {
+                let changes = self.pending.lock().unwrap_or_else(PoisonError::into_inner);
+                f.render_update(inputs, &changes)
+            }
+            _ => {
+                let (f, image, stats) = FrameCache::render_new(inputs, root);
+                *frame = Some(f);
+                (image, stats)
+            }
+        };
+        self.pending
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clear();
+        *slot = Some(maps);
+        Ok(Rendered {
+            image,
+            density: None,
+            frame: Some(stats),
+        })
     }
 }

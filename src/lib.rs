@@ -30,6 +30,7 @@ pub mod dynamic;
 pub mod engine;
 pub mod error;
 pub mod estimate;
+pub mod frame_cache;
 pub mod image;
 pub mod load;
 pub mod math;

@@ -539,3 +539,82 @@ fn gltf_animations_play_at_the_given_frame_rate() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("has 3 frames (0..3) at 2.2 fps"), "{err}");
 }
+
+/// The updatable estimate on every bundled animation: each incremental frame equals a
+/// render from scratch bit for bit (`--verify` compares paths and image), and runs in
+/// chunks or on one thread write the same files as one run.
+#[test]
+fn rest_radius_frames_equal_renders_from_scratch_on_every_bundled_animation() {
+    let cases = [
+        (
+            "scenes/cornell-box.gltf",
+            "animations/cornell-block-slide.json",
+            "20..24",
+        ),
+        (
+            "scenes/cornell-box.gltf",
+            "animations/cornell-block-lift.json",
+            "40..44",
+        ),
+        (
+            "scenes/cornell-glass.gltf",
+            "animations/glass-sphere-caustics.json",
+            "30..34",
+        ),
+        (
+            "scenes/cornell-box.gltf",
+            "animations/turning-light.json",
+            "0..4",
+        ),
+        (
+            "scenes/large-room.glb",
+            "animations/large-room-crossing.json",
+            "60..64",
+        ),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for (i, (scene, anim, frames)) in cases.into_iter().enumerate() {
+        let (a, b) = frames.split_once("..").unwrap();
+        let (a, b): (u32, u32) = (a.parse().unwrap(), b.parse().unwrap());
+        let mid = (a + 1).to_string();
+        let run = |name: &str, range: &str, extra: &[&str]| {
+            let out = dir.path().join(format!("{i}-{name}"));
+            std::fs::create_dir_all(&out).unwrap();
+            let pattern = out.join("f_####.exr").to_string_lossy().into_owned();
+            let (scene, anim) = (root(scene), root(anim));
+            let mut args = vec![
+                "animate",
+                &scene,
+                "--animation",
+                &anim,
+                "-o",
+                &pattern,
+                "--frames",
+                range,
+                "--estimate",
+                "rest-radius",
+                "--k",
+                "8",
+            ];
+            args.extend_from_slice(&SMALL);
+            args.extend_from_slice(extra);
+            ok(&raymap(&args));
+            out
+        };
+        let one = run("one", frames, &["--verify"]);
+        let chunks = run("chunks", &format!("{a}..{mid}"), &[]);
+        run("chunks", &format!("{mid}..{b}"), &[]);
+        let single = run("single", frames, &["--threads", "1"]);
+        let full = run("full", frames, &["--full-retrace"]);
+        for n in a..b {
+            let want = std::fs::read(frame(&one, n)).unwrap();
+            for other in [&chunks, &single, &full] {
+                assert_eq!(
+                    want,
+                    std::fs::read(frame(other, n)).unwrap(),
+                    "{anim} frame {n}"
+                );
+            }
+        }
+    }
+}

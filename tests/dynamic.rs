@@ -454,6 +454,7 @@ fn render_options() -> raymap::engine::RenderOptions {
         neighbourhood: raymap::render::Neighbourhood::nearest(8),
         final_gather: 0,
         radius_extension: false,
+        estimate: raymap::engine::Estimate::Knn,
     }
 }
 
@@ -462,7 +463,8 @@ fn render_uses_the_engine_photons() {
     let engine = Engine::new(cornell(), settings(500, 2)).unwrap();
     let image = engine
         .render(&engine.scene().cameras[0], &render_options())
-        .unwrap();
+        .unwrap()
+        .image;
     assert_eq!((image.width, image.height), (8, 8));
     let lit = (0..8)
         .flat_map(|y| (0..8).map(move |x| (x, y)))
@@ -510,7 +512,7 @@ fn renders_from_patched_density_maps_equal_fresh_ones() {
             (stats.rays_removed + stats.rays_added) as f64 / engine.store().ray_count() as f64;
         assert!(stats.affected_paths > 0 && !stats.retraced_all, "{stats:?}");
         kinds[usize::from(churn > 0.5) + usize::from(stats.map_rebuilt)] += 1;
-        let patched = engine.render(&camera, &options).unwrap();
+        let patched = engine.render(&camera, &options).unwrap().image;
         // Fresh: retrace the posed scene, build the maps from that store.
         let prepared = PreparedScene::new(engine.scene().clone());
         let store = trace_photons(&prepared, &settings.photons);

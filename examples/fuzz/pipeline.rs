@@ -9,7 +9,7 @@ use std::path::Path;
 use raymap::anim::Animation;
 use raymap::dynamic::changes::{same_light, same_material, same_transform};
 use raymap::dynamic::validate::{check_light, check_material, check_transform};
-use raymap::engine::{Engine, EngineSettings, RenderOptions};
+use raymap::engine::{Engine, EngineSettings, Estimate, RenderOptions};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::photon::PhotonSettings;
 use raymap::raymap::{Metric, RayMapSettings};
@@ -185,6 +185,13 @@ fn animate(rest: Scene, file: Option<&Path>, plan: &Plan) -> Result<String> {
             ..RayMapSettings::DEFAULT
         },
         cross_check: false,
+        keep_rest_rays: true,
+    };
+    // Both estimates: the updatable one on the ray map for odd seeds.
+    let estimate = if plan.seed % 2 == 1 && !matches!(plan.integrator, Integrator::PhotonMap) {
+        Estimate::RestRadius
+    } else {
+        Estimate::Knn
     };
     let options = RenderOptions {
         image,
@@ -195,6 +202,7 @@ fn animate(rest: Scene, file: Option<&Path>, plan: &Plan) -> Result<String> {
         neighbourhood: Neighbourhood::nearest(plan.k as usize),
         final_gather: 0,
         radius_extension: false,
+        estimate,
     };
     let mut engine: Option<Engine> = None;
     let mut luminance = Vec::new();
@@ -212,7 +220,7 @@ fn animate(rest: Scene, file: Option<&Path>, plan: &Plan) -> Result<String> {
             Some(c) => c.clone(),
             None => posed.camera_or_default(None, aspect)?,
         };
-        luminance.push(e.render(&camera, &options)?.mean_luminance());
+        luminance.push(e.render(&camera, &options)?.image.mean_luminance());
         engine = Some(e);
     }
     Ok(format!(

@@ -5,14 +5,12 @@ use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
-use raymap::engine::{Engine, EngineSettings, RenderOptions};
+use raymap::engine::{Engine, EngineSettings, Estimate, RenderOptions};
 use raymap::image::{check_output_format, check_output_path, write_image};
 use raymap::load::load_scene;
-use raymap::photon::trace_photons;
 use raymap::raymap::RayMapSettings;
 use raymap::render::{DensitySource, RenderSettings};
 use raymap::scene::Camera;
-use raymap::shading::PreparedScene;
 
 use super::frames::{
     Timeline, check_parent_dir, ensure_parent_dir, frame_path, frames_arg, has_frame_number,
@@ -84,6 +82,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     }
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
+    let estimate = s.estimate()?;
     let range = frames_arg(a.frames.as_deref())?;
 
     // Check every input and output before any tracing.
@@ -200,6 +199,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             ..RayMapSettings::DEFAULT
         },
         cross_check: false,
+        keep_rest_rays: estimate == Estimate::RestRadius,
     };
     let options = RenderOptions {
         image: image.clone(),
@@ -210,6 +210,24 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         neighbourhood,
         final_gather: s.final_gather,
         radius_extension: s.radius_extension(),
+        estimate,
+    };
+    // A fresh engine (per frame with --full-retrace, or to verify a frame) of a posed
+    // scene: with the rest-radius estimate it takes the rest pose's rays from `rest`.
+    let fresh_engine = |posed: &raymap::scene::Scene,
+                        rest: Option<&raymap::frame_cache::RestRadius>|
+     -> anyhow::Result<Engine> {
+        Ok(match rest {
+            Some(r) => Engine::with_rest(
+                posed.clone(),
+                EngineSettings {
+                    keep_rest_rays: false,
+                    ..engine_settings
+                },
+                r.clone(),
+            )?,
+            None => Engine::new(posed.clone(), engine_settings)?,
+        })
     };
 
     let records = s.with_pool(|| -> anyhow::Result<Vec<serde_json::Value>> {
@@ -220,6 +238,8 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             None => {}
         };
         let mut engine: Option<Engine> = None;
+        // The rest pose's rays, traced once, when the estimate takes its radii from them.
+        let mut rest_rays: Option<raymap::frame_cache::RestRadius> = None;
         let mut records = Vec::with_capacity(outputs.len());
         let mut previous_rays = 0u64;
         for (frame, path) in &outputs {
@@ -239,40 +259,55 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             }
             let posed = timeline.pose(&rest, frame);
             let t = Instant::now();
+            // The rest-radius estimate needs the rest pose's rays: the first engine is
+            // built at rest (and then posed like any later frame), so a run of any frame
+            // range gets the same radii.
+            if estimate == Estimate::RestRadius && engine.is_none() && rest_rays.is_none() {
+                let at_rest = Engine::new(rest.clone(), engine_settings)?;
+                rest_rays = at_rest.rest_radius().cloned();
+                if !a.full_retrace {
+                    engine = Some(at_rest);
+                }
+            }
             let (e, update, edits) = match engine.take() {
                 Some(mut e) if !a.full_retrace => {
                     let edits = pose_engine(&mut e, &posed)?;
                     let st = e.update()?;
                     (e, Some(st), edits)
                 }
-                _ => (Engine::new(posed.clone(), engine_settings)?, None, 0),
+                _ => (fresh_engine(&posed, rest_rays.as_ref())?, None, 0),
             };
             let update_ms = ms(t);
             let total_paths = e.store().path_count() as u64;
             let total_rays = e.store().ray_count() as u64;
+            let camera = match &fixed_camera {
+                Some(c) => c.clone(),
+                None => posed.camera_or_default(s.camera, aspect)?,
+            };
+            let t = Instant::now();
+            let rendered = e.render(&camera, &options)?;
+            let render_ms = ms(t);
+            let img = &rendered.image;
+            // --verify: the photon paths and the image against a fresh engine's.
             let verified = if a.verify {
-                let fresh = trace_photons(
-                    &PreparedScene::new(posed.clone()),
-                    &engine_settings.photons,
-                );
-                if let Some(d) = e.store().first_difference(&fresh) {
+                let fresh = fresh_engine(&posed, rest_rays.as_ref())?;
+                if let Some(d) = e.store().first_difference(fresh.store()) {
                     anyhow::bail!(
                         "frame {frame} (t = {time} s): the engine's photon paths differ from a full retrace ({d})"
+                    );
+                }
+                let again = fresh.render(&camera, &options)?.image;
+                if let Some((x, y)) = img.first_difference(&again) {
+                    anyhow::bail!(
+                        "frame {frame} (t = {time} s): pixel ({x}, {y}) differs from a render from scratch"
                     );
                 }
                 Some(true)
             } else {
                 None
             };
-            let camera = match &fixed_camera {
-                Some(c) => c.clone(),
-                None => posed.camera_or_default(s.camera, aspect)?,
-            };
             let t = Instant::now();
-            let img = e.render(&camera, &options)?;
-            let render_ms = ms(t);
-            let t = Instant::now();
-            write_image(path, &img, &tone).with_context(|| format!("writing {}", path.display()))?;
+            write_image(path, img, &tone).with_context(|| format!("writing {}", path.display()))?;
             let write_ms = ms(t);
             let mode = match (&update, a.full_retrace) {
                 (Some(_), _) => "incremental",
@@ -307,6 +342,9 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
                 "rays_added": rays_added,
                 "verified": verified,
                 "mean_luminance": img.mean_luminance(),
+                "reshaded_fraction": rendered.frame.as_ref().map(|f| f.reshaded_fraction()),
+                "density_updated_fraction": rendered.frame.as_ref().map(|f| f.density_updated_fraction()),
+                "render": rendered.frame,
                 "update": update,
             }));
             engine = Some(e);

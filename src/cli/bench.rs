@@ -400,6 +400,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             ..RayMapSettings::DEFAULT
         },
         cross_check: false,
+        keep_rest_rays: false,
     };
     let quiet = s.quiet;
 

@@ -37,6 +37,17 @@ impl DomainArg {
     }
 }
 
+/// How density is estimated from the photon rays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EstimateArg {
+    /// The k nearest rays at every point, queried again every frame.
+    Knn,
+    /// A radius per point from the photon paths of the scene as loaded, with the rays
+    /// within it summed exactly: a frame recomputes only the samples and terms its edits
+    /// reached.
+    RestRadius,
+}
+
 /// The kNN ranking metric of ray-map queries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MetricArg {
@@ -123,6 +134,12 @@ pub struct SharedOptions {
     /// docs/results.md].
     #[arg(long, allow_negative_numbers = true, value_parser = parse_extension)]
     pub extension: Option<ExtensionArg>,
+    /// Density estimate: `knn` (the k nearest rays, queried every frame) or `rest-radius`
+    /// (each point's radius is its k-th nearest distance in the photon paths of the scene
+    /// as loaded, and the rays within it are summed exactly, so an animation frame
+    /// recomputes only what its edits reached; ray map, --k and no final gathering only).
+    #[arg(long, value_enum, default_value_t = EstimateArg::Knn)]
+    pub estimate: EstimateArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -250,6 +267,31 @@ impl SharedOptions {
     /// nearest neighbours).
     pub fn radius_extension(&self) -> bool {
         self.extension == Some(ExtensionArg::Radius) && self.radius.is_none()
+    }
+
+    /// The library's density estimate, checked against the options it needs.
+    pub fn estimate(&self) -> anyhow::Result<raymap::engine::Estimate> {
+        match self.estimate {
+            EstimateArg::Knn => Ok(raymap::engine::Estimate::Knn),
+            EstimateArg::RestRadius => {
+                if self.integrator != Integrator::Raymap {
+                    usage_bail!(
+                        "--estimate rest-radius reads the ray map: it needs --integrator raymap"
+                    );
+                }
+                if self.radius.is_some() {
+                    usage_bail!(
+                        "--estimate rest-radius takes its radii from --k; --radius does not apply"
+                    );
+                }
+                if self.final_gather > 0 {
+                    usage_bail!(
+                        "--estimate rest-radius reads the maps directly; --final-gather does not apply"
+                    );
+                }
+                Ok(raymap::engine::Estimate::RestRadius)
+            }
+        }
     }
 
     /// The photon-tracing settings these options ask for.

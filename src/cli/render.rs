@@ -112,6 +112,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let extension = s.extension(scene.bounds().diagonal())?;
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
+    let estimate = s.estimate()?;
     if s.integrator == Integrator::Path && (s.final_gather > 0 || s.radius.is_some()) {
         usage_bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
     }
@@ -144,7 +145,43 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
         return Ok(());
     }
 
-    let (image, stats, build_s, phases) = s.with_pool(|| {
+    let (image, stats, build_s, phases) = s.with_pool(|| -> anyhow::Result<_> {
+        if estimate == raymap::engine::Estimate::RestRadius {
+            // The updatable estimate of a scene at rest: the engine traces the paths,
+            // keeps them as its rest rays and renders from them.
+            let t = Instant::now();
+            let engine = raymap::Engine::new(
+                scene.clone(),
+                raymap::EngineSettings {
+                    photons: s.photon_settings(),
+                    ray_map: raymap::raymap::RayMapSettings {
+                        extension,
+                        ..raymap::raymap::RayMapSettings::DEFAULT
+                    },
+                    cross_check: false,
+                    keep_rest_rays: true,
+                },
+            )?;
+            let build_s = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let rendered = engine.render(
+                &camera,
+                &raymap::engine::RenderOptions {
+                    image: settings.clone(),
+                    source: DensitySource::RayMap(metric),
+                    neighbourhood,
+                    final_gather: 0,
+                    radius_extension: s.radius_extension(),
+                    estimate,
+                },
+            )?;
+            let stats = RenderStats {
+                samples: u64::from(settings.width) * u64::from(settings.height) * u64::from(settings.spp),
+                nonfinite_samples: 0,
+                render_s: t.elapsed().as_secs_f64(),
+            };
+            return Ok((rendered.image, stats, build_s, None));
+        }
         let t = Instant::now();
         let prepared = PreparedScene::new(scene);
         let build_s = t.elapsed().as_secs_f64();
@@ -208,8 +245,8 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
             b.finish_and_clear();
         }
         let phases = density.as_ref().map(|m| m.stats().clone());
-        (image, stats, build_s, phases)
-    })?;
+        Ok((image, stats, build_s, phases))
+    })??;
 
     let t = Instant::now();
     write_image(&a.output, &image, &tone)

@@ -3,7 +3,7 @@
 
 use crate::color::Rgb;
 use crate::math::{Aabb, Affine3A, Vec3};
-use crate::scene::{Light, Material};
+use crate::scene::{Light, LightSet, Material};
 
 /// One object (instance) whose geometry changed: moved, added or removed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,6 +73,23 @@ pub fn same_material(a: &Material, b: &Material) -> bool {
         && same_f32(a.ior, b.ior)
         && same_rgb(a.emission, b.emission)
         && a.double_sided == b.double_sided
+}
+
+/// True when two light sets sample the same lights with the same powers, areas and scene
+/// sphere, bit for bit (the emitters' positions are not compared: a moved emitter is
+/// found from the changed objects).
+#[must_use]
+pub fn same_light_set(a: &LightSet, b: &LightSet) -> bool {
+    let bits = |v: &[Rgb]| -> Vec<[u32; 3]> { v.iter().map(|p| p.0.map(f32::to_bits)).collect() };
+    a.lights == b.lights
+        && bits(&a.powers) == bits(&b.powers)
+        && a.areas
+            .iter()
+            .map(|x| x.to_bits())
+            .eq(b.areas.iter().map(|x| x.to_bits()))
+        && a.scene_radius.to_bits() == b.scene_radius.to_bits()
+        && a.scene_center.to_array().map(f32::to_bits)
+            == b.scene_center.to_array().map(f32::to_bits)
 }
 
 /// True when the lights emit identically: same kind, every field equal bit for bit (the

@@ -111,6 +111,23 @@ impl Image {
         self.pixels[i] = rgb;
     }
 
+    /// The first pixel, in row-major order, whose channels differ from `other`'s in any
+    /// bit, or `(usize::MAX, usize::MAX)` when the sizes differ; `None` when the images
+    /// are identical bit for bit.
+    #[must_use]
+    pub fn first_difference(&self, other: &Image) -> Option<(usize, usize)> {
+        if (self.width, self.height) != (other.width, other.height) {
+            return Some((usize::MAX, usize::MAX));
+        }
+        let bits = |p: &[f32; 3]| p.map(f32::to_bits);
+        let i = self
+            .pixels
+            .iter()
+            .zip(&other.pixels)
+            .position(|(a, b)| bits(a) != bits(b))?;
+        Some((i % self.width.max(1), i / self.width.max(1)))
+    }
+
     /// Mean Rec.709 luminance (0.2126 R + 0.7152 G + 0.0722 B, in W·sr⁻¹·m⁻²) over all
     /// pixels, accumulated in `f64`; 0 for an empty image. Non-finite pixels propagate.
     pub fn mean_luminance(&self) -> f64 {

@@ -411,13 +411,25 @@ impl RayMap {
         knn_search(&mut Frozen(self), store, q, state, out, true);
     }
 
-    /// The metric distance of `ray` for `q`, if the ray counts.
+    /// The score `q` ranks `ray` by in this map (its metric distance, or with
+    /// [`KnnQuery::radius_extension`] the extended score; metres), or `None` when the ray
+    /// does not count for `q` (behind a front-side query, its metric point off its indexed
+    /// interval, or not indexed at all). The same arithmetic as the search's own, bit for
+    /// bit; `q.k` and `q.max_distance` play no part.
     #[inline]
-    pub(crate) fn knn_score(&self, ray: &StoredRay, q: &KnnQuery) -> Option<f32> {
+    #[must_use]
+    pub fn knn_score(&self, ray: &StoredRay, q: &KnnQuery) -> Option<f32> {
         if q.front_side && dot3(ray.dir, q.normal) >= 0.0 {
             return None;
         }
         knn_score_seg(&self.seg(ray)?, q, self.settings.extension)
+    }
+
+    /// [`RayMap::knn_score`] of a ray given as its indexed segment (`RayMap::seg`).
+    #[inline]
+    #[must_use]
+    pub(crate) fn knn_score_of_seg(&self, seg: &Seg, q: &KnnQuery) -> Option<f32> {
+        knn_score_seg(seg, q, self.settings.extension)
     }
 
     /// A lower bound of the metric over node `i`, or `None` when no counted ray can have

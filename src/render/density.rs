@@ -34,7 +34,8 @@ pub enum DensitySource {
 impl DensitySource {
     /// The ray-map metric the source ranks by (the photon map's ball is scored like a
     /// disc estimate over hit points).
-    fn metric(self) -> Metric {
+    #[must_use]
+    pub fn metric(self) -> Metric {
         match self {
             DensitySource::RayMap(m) => m,
             DensitySource::PhotonMap => Metric::TangentPlane,
@@ -42,7 +43,8 @@ impl DensitySource {
     }
 
     /// The estimator matching the source's neighbourhood.
-    fn estimator(self) -> Estimator {
+    #[must_use]
+    pub fn estimator(self) -> Estimator {
         match self {
             DensitySource::RayMap(Metric::TangentPlane) | DensitySource::PhotonMap => {
                 Estimator::Disc
@@ -202,7 +204,7 @@ impl DensityMap {
     }
 
     /// The settings of the density ray maps: the defaults with the rays' extension.
-    pub(super) fn map_settings(extension: f32) -> RayMapSettings {
+    pub(crate) fn map_settings(extension: f32) -> RayMapSettings {
         RayMapSettings {
             extension,
             ..RayMapSettings::DEFAULT
@@ -346,12 +348,14 @@ pub struct DensityMaps {
 }
 
 /// Rays of the caustic map: they left a specular surface.
-pub(super) fn is_caustic(r: &StoredRay) -> bool {
+#[must_use]
+pub fn is_caustic(r: &StoredRay) -> bool {
     r.flags.contains(RayFlags::CAUSTIC)
 }
 
 /// Rays of the indirect map: scattered at least once, not caustic.
-pub(super) fn is_global(r: &StoredRay) -> bool {
+#[must_use]
+pub fn is_global(r: &StoredRay) -> bool {
     r.bounce >= 1 && !is_caustic(r)
 }
 
@@ -447,6 +451,7 @@ impl DensityMaps {
 }
 
 /// `ng` flipped to the side of `wo`.
-pub(super) fn front_normal(ng: Vec3, wo: Vec3) -> Vec3 {
+#[must_use]
+pub fn front_normal(ng: Vec3, wo: Vec3) -> Vec3 {
     if ng.dot(wo) >= 0.0 { ng } else { -ng }
 }

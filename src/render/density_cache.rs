@@ -60,6 +60,17 @@ impl DensityCache {
             && settings.final_gather == 0
     }
 
+    /// The indirect map (rays of bounce ≥ 1 that are not caustic) and the caustic map.
+    #[must_use]
+    pub fn maps(&self) -> (&RayMap, &RayMap) {
+        (&self.global, &self.caustic)
+    }
+
+    /// [`DensityCache::maps`], mutable for lazily refining queries.
+    pub fn maps_mut(&mut self) -> (&mut RayMap, &mut RayMap) {
+        (&mut self.global, &mut self.caustic)
+    }
+
     /// Takes out the rays `removed` (keys with their old values) and puts in the rays
     /// `added` (keys with their values, as `store` holds them), each into the map whose
     /// rays it belongs to.

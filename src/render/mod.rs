@@ -14,10 +14,16 @@ mod geometry_aov;
 mod path;
 mod visible;
 
-pub use density::{DensityMaps, DensitySettings, DensitySource, DensityStats, Neighbourhood};
+pub use density::{
+    DensityMaps, DensitySettings, DensitySource, DensityStats, Neighbourhood, front_normal,
+    is_caustic, is_global,
+};
 pub use density_cache::DensityCache;
 pub use density_render::render_density;
 pub use film::{RenderSettings, RenderStats, render_image};
 pub use geometry_aov::geometry_aov;
 pub use path::PathTracer;
-pub use visible::{VisiblePoint, first_diffuse_hit, pixels_in_tile_order, visible_points};
+pub use visible::{
+    CameraPath, VisiblePoint, first_diffuse_hit, pixels_in_tile_order, trace_camera_path,
+    visible_points,
+};

@@ -22,6 +22,19 @@ pub struct VisiblePoint {
     pub emitted: Rgb,
 }
 
+/// Where a camera ray went: its first diffuse point, if it found one, the emission met on
+/// the way and how many specular bounces it took.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraPath {
+    /// The first diffuse point, `None` when the path escaped or gave up.
+    pub visible: Option<VisiblePoint>,
+    /// Radiance emitted towards the camera along the way (see [`VisiblePoint::emitted`]),
+    /// W·sr⁻¹·m⁻².
+    pub emitted: Rgb,
+    /// Specular bounces taken (also when no diffuse point was found).
+    pub specular_bounces: u32,
+}
+
 /// Follows `ray` through specular bounces (choosing each lobe with `rng`) to the first
 /// surface with a diffuse lobe, giving up after `max_specular` bounces or when the path
 /// escapes. Returns the radiance emitted along the way in either case, counting only
@@ -29,14 +42,30 @@ pub struct VisiblePoint {
 #[must_use]
 pub fn first_diffuse_hit(
     scene: &PreparedScene,
-    mut ray: Ray,
+    ray: Ray,
     max_specular: u32,
     min_scatter: u32,
     rng: &mut CounterRng,
 ) -> (Option<VisiblePoint>, Rgb) {
+    let path = trace_camera_path(scene, ray, max_specular, min_scatter, rng);
+    (path.visible, path.emitted)
+}
+
+/// [`first_diffuse_hit`], also counting the specular bounces of a path that found no
+/// diffuse point.
+#[must_use]
+pub fn trace_camera_path(
+    scene: &PreparedScene,
+    mut ray: Ray,
+    max_specular: u32,
+    min_scatter: u32,
+    rng: &mut CounterRng,
+) -> CameraPath {
     let mut throughput = Rgb::WHITE;
     let mut emitted = Rgb::BLACK;
+    let mut bounces = 0;
     for bounce in 0..=max_specular {
+        bounces = bounce;
         let Some((_, si)) = scene.intersect(&ray) else {
             break;
         };
@@ -47,8 +76,8 @@ pub fn first_diffuse_hit(
         let material = &scene.scene.materials[si.material as usize];
         let bsdf = Bsdf::new(&scene.scene, material, &si);
         if bsdf.has_diffuse() {
-            return (
-                Some(VisiblePoint {
+            return CameraPath {
+                visible: Some(VisiblePoint {
                     si,
                     wo,
                     throughput,
@@ -56,7 +85,8 @@ pub fn first_diffuse_hit(
                     emitted,
                 }),
                 emitted,
-            );
+                specular_bounces: bounce,
+            };
         }
         if bounce == max_specular {
             break;
@@ -72,7 +102,11 @@ pub fn first_diffuse_hit(
         throughput *= s.weight;
         ray = Ray::new(offset_origin(si.p, si.ng, s.wi), s.wi);
     }
-    (None, emitted)
+    CameraPath {
+        visible: None,
+        emitted,
+        specular_bounces: bounces,
+    }
 }
 
 /// Pixels of a `width × height` image in tile order (16 × 16 tiles, row by row inside a

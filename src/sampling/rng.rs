@@ -41,6 +41,23 @@ impl CounterRng {
         CounterRng { key: k, counter: 0 }
     }
 
+    /// How many draws of 64 bits were taken so far (each `next_f32` takes one).
+    #[must_use]
+    pub fn position(&self) -> u64 {
+        self.counter
+    }
+
+    /// The stream for (`domain`, `seed`, `stream`, `bounce`) after `position` draws: it
+    /// continues exactly where a generator with that key and [`CounterRng::position`]
+    /// left off.
+    #[must_use]
+    pub fn at_position(domain: Domain, seed: u64, stream: u64, bounce: u32, position: u64) -> Self {
+        CounterRng {
+            counter: position,
+            ..Self::new(domain, seed, stream, bounce)
+        }
+    }
+
     /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
@@ -78,6 +95,16 @@ mod tests {
         assert_eq!(sa, sb);
         assert_ne!(sa, sc);
         assert_ne!(sa, sd);
+    }
+
+    #[test]
+    fn a_stream_resumes_at_its_position() {
+        let mut a = CounterRng::new(Domain::Pixel, 3, 11, 2);
+        let _ = (a.next_f32(), a.next_2d());
+        let mut b = CounterRng::at_position(Domain::Pixel, 3, 11, 2, a.position());
+        assert_eq!(a.position(), 3);
+        let (sa, sb): (Vec<u64>, Vec<u64>) = (0..5).map(|_| (a.next_u64(), b.next_u64())).unzip();
+        assert_eq!(sa, sb);
     }
 
     #[test]
