@@ -1,6 +1,9 @@
 //! A game loop over the Cornell box: each tick moves the short block, brings the photon
-//! paths and the ray map up to date incrementally, and prints the update's statistics
-//! (one JSON object per tick); at the end the same work is timed as a full retrace.
+//! paths and the ray map up to date incrementally, renders a small image (96 × 96, 2 spp)
+//! from the camera side kept since the last tick (`Estimate::RestRadius`: only the samples
+//! and density terms the move reached are recomputed), and prints the update's and the
+//! render's statistics (one JSON object per tick); at the end the same work is timed as a
+//! full retrace.
 //!
 //! ```text
 //! cargo run --release --example game_loop -- [PHOTONS] [TICKS]
@@ -12,11 +15,12 @@
 use std::time::Instant;
 
 use anyhow::Context;
-use raymap::engine::{Engine, EngineSettings};
+use raymap::engine::{Engine, EngineSettings, Estimate, RenderOptions};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Affine3A, Vec3};
 use raymap::photon::{PhotonSettings, trace_photons};
-use raymap::raymap::RayMap;
+use raymap::raymap::{Metric, RayMap};
+use raymap::render::{DensitySource, Neighbourhood, RenderSettings};
 use raymap::shading::PreparedScene;
 
 fn main() -> anyhow::Result<()> {
@@ -36,6 +40,7 @@ fn main() -> anyhow::Result<()> {
             photons,
             ..PhotonSettings::default()
         },
+        keep_rest_rays: true,
         ..EngineSettings::default()
     };
     let t = Instant::now();
@@ -52,6 +57,25 @@ fn main() -> anyhow::Result<()> {
         .scene()
         .instance_bounds(&engine.scene().instances[engine.object_index(block)?])
         .center();
+    let camera = engine.scene().cameras[0].clone();
+    let options = RenderOptions {
+        image: RenderSettings {
+            width: 96,
+            height: 96,
+            spp: 2,
+            ..RenderSettings::default()
+        },
+        source: DensitySource::RayMap(Metric::TangentPlane),
+        neighbourhood: Neighbourhood::nearest(50),
+        final_gather: 0,
+        radius_extension: false,
+        estimate: Estimate::RestRadius,
+    };
+    let first = engine.render(&camera, &options)?;
+    eprintln!(
+        "first render (from scratch) {:.1} ms",
+        first.frame.as_ref().map_or(0.0, |f| f.total_ms)
+    );
     let mut update_ms = 0.0;
     for tick in 1..=ticks {
         // Slide along +x and turn about the block's own vertical axis.
@@ -63,7 +87,11 @@ fn main() -> anyhow::Result<()> {
         engine.set_transform(block, slide * turn * rest)?;
         let stats = engine.update()?;
         update_ms += stats.total_ms;
-        println!("{}", serde_json::json!({ "tick": tick, "stats": stats }));
+        let render = engine.render(&camera, &options)?.frame;
+        println!(
+            "{}",
+            serde_json::json!({ "tick": tick, "stats": stats, "render": render })
+        );
     }
 
     // The same scene from scratch: fresh BVHs, every path traced, a new ray map.

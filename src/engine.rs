@@ -75,7 +75,7 @@ pub struct EngineSettings {
     pub cross_check: bool,
     /// Keep the indirect photon rays of the scene as given to [`Engine::new`] (the rest
     /// pose), from which [`Estimate::RestRadius`] takes its radii. Costs a copy of those
-    /// rays and a ray map over them; without it that estimate is refused.
+    /// rays and a ray map over them; without it that estimate is refused. Off by default.
     pub keep_rest_rays: bool,
 }
 
@@ -86,7 +86,7 @@ impl Default for EngineSettings {
             photons: PhotonSettings::default(),
             ray_map: RayMapSettings::DEFAULT,
             cross_check: false,
-            keep_rest_rays: true,
+            keep_rest_rays: false,
         }
     }
 }
@@ -265,6 +265,11 @@ impl Engine {
     /// [`Engine::new`] with the rest rays of another engine (its [`Engine::rest_radius`]),
     /// so that [`Estimate::RestRadius`] renders of this engine's scene equal those of the
     /// engine the rest rays came from — a fresh engine per frame of one animation.
+    ///
+    /// Engines sharing rest rays render one at a time: a render holds the rest rays' lock
+    /// while it refines and reads them (in parallel), so two such renders must not be
+    /// started from inside one rayon pool at once (one could wait on the other's lock
+    /// from a worker the other needs).
     ///
     /// # Errors
     /// As [`Engine::new`], and [`Error::InvalidSetting`] when the rest rays were indexed
@@ -727,18 +732,21 @@ impl Engine {
             self.pending
                 .get_mut()
                 .unwrap_or_else(PoisonError::into_inner)
-                .merge(FrameChanges {
-                    swept: changes
-                        .objects
-                        .iter()
-                        .map(|c| swept_box(c, accel, &root))
-                        .collect(),
-                    materials: changes.materials.clone(),
-                    lights,
-                    removed,
-                    added,
-                    rays_unknown,
-                });
+                .merge(
+                    FrameChanges {
+                        swept: changes
+                            .objects
+                            .iter()
+                            .map(|c| swept_box(c, accel, &root))
+                            .collect(),
+                        materials: changes.materials.clone(),
+                        lights,
+                        removed,
+                        added,
+                        rays_unknown,
+                    },
+                    self.store.ray_count() / 2,
+                );
         }
         let cache = self
             .density

@@ -29,6 +29,7 @@ fn settings() -> EngineSettings {
             seed: 3,
             ..PhotonSettings::default()
         },
+        keep_rest_rays: true,
         ..EngineSettings::default()
     };
     s.ray_map.extension = 0.01;
@@ -126,6 +127,16 @@ fn every_kind_of_edit_renders_as_from_scratch() {
                 }),
             ),
             (
+                // A black surface has no diffuse lobe: camera paths stop on it without a
+                // diffuse point, and the next edit must still find them.
+                "black material",
+                Box::new(|e: &mut Engine| {
+                    let mut m = e.scene().materials[0].clone();
+                    m.base_color = Rgb::BLACK;
+                    e.set_material(0, m).unwrap();
+                }),
+            ),
+            (
                 "material",
                 Box::new(|e: &mut Engine| {
                     let mut m = e.scene().materials[0].clone();
@@ -167,6 +178,7 @@ fn every_kind_of_edit_renders_as_from_scratch() {
             ),
         ];
         let lamps = !engine.scene().punctual_lights.is_empty();
+        let mut previous = first.image.clone();
         for (name, edit) in &edits {
             if *name == "light" && !lamps {
                 continue;
@@ -193,7 +205,22 @@ fn every_kind_of_edit_renders_as_from_scratch() {
                     "{scene}, {name}: {stats:?}"
                 );
                 assert!(stats.indirect_patched > 0, "{scene}, {name}: {stats:?}");
+                assert!(stats.untouched_pixels > 0, "{scene}, {name}: {stats:?}");
             }
+            // No flicker: every pixel no change reached keeps its value bit for bit, so at
+            // least that many pixels equal the previous frame's.
+            let same = (0..r.image.height)
+                .flat_map(|y| (0..r.image.width).map(move |x| (x, y)))
+                .filter(|&(x, y)| {
+                    previous.get(x, y).map(f32::to_bits) == r.image.get(x, y).map(f32::to_bits)
+                })
+                .count() as u64;
+            assert!(
+                same >= stats.untouched_pixels,
+                "{scene}, {name}: {same} pixels equal the previous frame's, {} untouched",
+                stats.untouched_pixels
+            );
+            previous = r.image.clone();
             let want = from_scratch(&engine, &options);
             assert_eq!(
                 r.image.first_difference(&want),

@@ -11,7 +11,7 @@
 //! The accelerator sees only positions, index triples and transforms, never scene types.
 
 mod blas;
-mod ploc;
+pub(crate) mod ploc;
 mod tlas;
 mod tri_box;
 mod twins;

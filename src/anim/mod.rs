@@ -165,6 +165,34 @@ impl Animation {
         Some((f64::from(self.time_range[0]) + f64::from(frame) / fps) as f32)
     }
 
+    /// True when the animation can move or zoom a camera of `scene` (the scene it was
+    /// built for): it drives a camera's field of view, or the transform of a node that
+    /// places a camera or is an ancestor of one. A function of the animation and the
+    /// scene alone, not of the frames played.
+    #[must_use]
+    pub fn moves_camera(&self, scene: &Scene) -> bool {
+        let nodes = &scene.graph.nodes;
+        // Node occurrences that place a camera or have a descendant that does (parents
+        // come before their children).
+        let mut holds_camera: Vec<bool> = nodes.iter().map(|n| !n.cameras.is_empty()).collect();
+        for i in (0..nodes.len()).rev() {
+            if holds_camera[i]
+                && let Some(p) = nodes[i].parent
+            {
+                holds_camera[p] = true;
+            }
+        }
+        self.tracks.iter().any(|t| match &t.target {
+            target::Target::CameraYfov(_) => true,
+            target::Target::Translation(n)
+            | target::Target::Rotation(n)
+            | target::Target::Scale(n) => n
+                .iter()
+                .any(|&i| holds_camera.get(i).copied().unwrap_or(false)),
+            _ => false,
+        })
+    }
+
     /// Number of animated properties.
     #[must_use]
     pub fn track_count(&self) -> usize {

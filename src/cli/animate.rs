@@ -82,7 +82,6 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
     }
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
-    let estimate = s.estimate()?;
     let range = frames_arg(a.frames.as_deref())?;
 
     // Check every input and output before any tracing.
@@ -94,6 +93,9 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         errln!("warning: {w}");
     }
     let frames = timeline.frames.clone();
+    // The default estimate follows the whole animation (not the frames played), so every
+    // chunk of it renders with the same one.
+    let estimate = s.estimate(!timeline.animation.moves_camera(&rest))?;
     if !has_frame_number(&a.output) && frames.len() > 1 {
         anyhow::bail!(
             "{}: {} frames need a `#` run in the output name for the frame number (e.g. frame_####.png)",
@@ -262,6 +264,8 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             // The rest-radius estimate needs the rest pose's rays: the first engine is
             // built at rest (and then posed like any later frame), so a run of any frame
             // range gets the same radii.
+            // The first frame of the run builds its engine (at rest, then posed, or posed).
+            let initial = engine.is_none();
             if estimate == Estimate::RestRadius && engine.is_none() && rest_rays.is_none() {
                 let at_rest = Engine::new(rest.clone(), engine_settings)?;
                 rest_rays = at_rest.rest_radius().cloned();
@@ -310,6 +314,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             write_image(path, img, &tone).with_context(|| format!("writing {}", path.display()))?;
             let write_ms = ms(t);
             let mode = match (&update, a.full_retrace) {
+                _ if initial && !a.full_retrace => "initial",
                 (Some(_), _) => "incremental",
                 (None, true) => "full",
                 (None, false) => "initial",
@@ -343,6 +348,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
                 "verified": verified,
                 "mean_luminance": img.mean_luminance(),
                 "reshaded_fraction": rendered.frame.as_ref().map(|f| f.reshaded_fraction()),
+                "untouched_pixel_fraction": rendered.frame.as_ref().map(|f| f.untouched_pixels as f64 / f.pixels.max(1) as f64),
                 "density_updated_fraction": rendered.frame.as_ref().map(|f| f.density_updated_fraction()),
                 "render": rendered.frame,
                 "update": update,

@@ -137,9 +137,11 @@ pub struct SharedOptions {
     /// Density estimate: `knn` (the k nearest rays, queried every frame) or `rest-radius`
     /// (each point's radius is its k-th nearest distance in the photon paths of the scene
     /// as loaded, and the rays within it are summed exactly, so an animation frame
-    /// recomputes only what its edits reached; ray map, --k and no final gathering only).
-    #[arg(long, value_enum, default_value_t = EstimateArg::Knn)]
-    pub estimate: EstimateArg,
+    /// recomputes only what its edits reached; ray map, --k and no final gathering only)
+    /// [default: rest-radius for animate with a fixed camera where it applies, else knn;
+    /// see docs/results.md].
+    #[arg(long, value_enum)]
+    pub estimate: Option<EstimateArg>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -269,9 +271,25 @@ impl SharedOptions {
         self.extension == Some(ExtensionArg::Radius) && self.radius.is_none()
     }
 
-    /// The library's density estimate, checked against the options it needs.
-    pub fn estimate(&self) -> anyhow::Result<raymap::engine::Estimate> {
-        match self.estimate {
+    /// The library's density estimate, checked against the options it needs; without
+    /// `--estimate`, an animation with a fixed camera (`fixed_camera_animation`) uses the
+    /// rest radius where it applies (the ray map, k nearest, no final gathering), and
+    /// anything else the k nearest: with a moving camera no sample's camera side can be
+    /// kept, and from scratch the rest radius costs a third query per sample.
+    pub fn estimate(
+        &self,
+        fixed_camera_animation: bool,
+    ) -> anyhow::Result<raymap::engine::Estimate> {
+        let animated = fixed_camera_animation;
+        let applies = self.integrator == Integrator::Raymap
+            && self.radius.is_none()
+            && self.final_gather == 0;
+        let chosen = self.estimate.unwrap_or(if animated && applies {
+            EstimateArg::RestRadius
+        } else {
+            EstimateArg::Knn
+        });
+        match chosen {
             EstimateArg::Knn => Ok(raymap::engine::Estimate::Knn),
             EstimateArg::RestRadius => {
                 if self.integrator != Integrator::Raymap {

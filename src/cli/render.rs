@@ -112,7 +112,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let extension = s.extension(scene.bounds().diagonal())?;
     let metric = s.ray_metric()?;
     let neighbourhood = s.neighbourhood()?;
-    let estimate = s.estimate()?;
+    let estimate = s.estimate(false)?;
     if s.integrator == Integrator::Path && (s.final_gather > 0 || s.radius.is_some()) {
         usage_bail!("--final-gather and --radius apply to --integrator raymap|photonmap");
     }

@@ -25,8 +25,11 @@ pub struct FrameChanges {
 }
 
 impl FrameChanges {
-    /// Appends the changes of a later update.
-    pub fn merge(&mut self, later: FrameChanges) {
+    /// Appends the changes of a later update. Once more than `max_rays` rays changed in
+    /// all, the rays are forgotten and marked unknown: a frame recomputes every estimate
+    /// past that many anyway, and the list stays bounded however many updates come before
+    /// the next incremental render.
+    pub fn merge(&mut self, later: FrameChanges, max_rays: usize) {
         self.swept.extend(later.swept);
         self.materials.extend(later.materials);
         self.materials.sort_unstable();
@@ -39,6 +42,11 @@ impl FrameChanges {
         } else {
             self.removed.extend(later.removed);
             self.added.extend(later.added);
+            if self.removed.len() + self.added.len() > max_rays {
+                self.rays_unknown = true;
+                self.removed = Vec::new();
+                self.added = Vec::new();
+            }
         }
     }
 

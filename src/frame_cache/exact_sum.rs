@@ -22,6 +22,8 @@ const UNITS_PER_PATH_POWER_LOG2: i32 = 40;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Quantum {
     watts_per_unit: f64,
+    /// `1 / watts_per_unit`, exact (a power of two).
+    units_per_watt: f64,
 }
 
 impl Quantum {
@@ -38,6 +40,7 @@ impl Quantum {
         let e = (w.log2().floor() as i32 - UNITS_PER_PATH_POWER_LOG2).clamp(-1000, 1000);
         Quantum {
             watts_per_unit: 2f64.powi(e),
+            units_per_watt: 2f64.powi(-e),
         }
     }
 
@@ -45,7 +48,7 @@ impl Quantum {
     #[inline]
     #[must_use]
     pub fn units(self, watts: f32) -> i64 {
-        (f64::from(watts) / self.watts_per_unit).round() as i64
+        (f64::from(watts) * self.units_per_watt).round() as i64
     }
 
     /// The watts of `units` units.

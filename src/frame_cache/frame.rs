@@ -29,8 +29,8 @@ use rayon::prelude::*;
 use super::changes::FrameChanges;
 use super::exact_sum::Quantum;
 use super::gather::GatherRule;
-use super::kept_sample::{CHAIN, KeptSample, SHADOW_RAY, SHADOW_TO_INFINITY};
-use super::regions::BallHierarchy;
+use super::kept_sample::{CHAIN, HIT, KeptSample, MET_SURFACE, SHADOW_RAY, SHADOW_TO_INFINITY};
+use super::regions::{Ball, BallHierarchy};
 use super::rest_radius::{RestMap, RestRadius};
 use super::shade::trace_sample;
 use crate::color::Rgb;
@@ -38,7 +38,7 @@ use crate::image::Image;
 use crate::math::{Aabb, Vec2, Vec3};
 use crate::paths::{PathStore, StoredRay};
 use crate::raymap::geometry::{Seg, clip_interval};
-use crate::raymap::{KnnQuery, KnnState, QueryScratch, RayMap};
+use crate::raymap::{KnnQuery, KnnState, Metric, QueryScratch, RayMap};
 use crate::render::{DensityCache, RenderSettings, is_caustic, is_global};
 use crate::sampling::{CounterRng, Domain};
 use crate::scene::Camera;
@@ -78,6 +78,13 @@ pub struct FrameStats {
     pub density_terms: u64,
     /// Of those, terms whose value was computed or updated this frame.
     pub density_terms_updated: u64,
+    /// Pixels of the image.
+    pub pixels: u64,
+    /// Pixels none of whose samples any change reached (camera path, shadow ray, gather
+    /// regions): their values are the kept frame's, bit for bit.
+    pub untouched_pixels: u64,
+    /// Samples left out of their pixel because their radiance was not finite.
+    pub nonfinite_samples: u64,
     /// Changed indirect rays (removed plus added) since the kept frame.
     pub indirect_rays_changed: u64,
     /// Changed caustic rays since the kept frame.
@@ -357,53 +364,60 @@ impl FrameCache {
             if recompute_global {
                 mark_all(&marks, samples, INDIRECT_NEW);
             } else if !global_changed.is_empty() {
-                let hierarchy = BallHierarchy::build(n, |i| {
-                    (kept_point(i, 0) && samples[i].radius > 0.0)
-                        .then(|| (samples[i].p, samples[i].radius))
+                let hierarchy = BallHierarchy::build(n, rule.metric == Metric::TangentPlane, |i| {
+                    let s = &samples[i];
+                    (kept_point(i, 0) && s.radius > 0.0).then_some(Ball {
+                        p: s.p,
+                        n: s.n,
+                        r: s.radius,
+                    })
                 });
-                stats.pairs_tested += reverse(
+                // Atomic adds: integer additions in any order give the same bits (and per-
+                // worker arrays of deltas, tried instead, were no faster and cost
+                // samples × threads of memory).
+                stats.pairs_tested += reverse_parallel(
                     &global_changed,
                     global_map,
                     &hierarchy,
-                    |i, added, ray, seg| {
-                        if !kept_point(i, 0) {
-                            return false;
-                        }
-                        let s = &samples[i];
-                        let q = rule.query(s.p, s.n, rule.k);
+                    |i, b, added, ray, seg| {
+                        let q = rule.query(b.p, b.n, rule.k);
                         let Some(units) =
-                            rule.contribution_of_seg(global_map, seg, ray, &q, s.radius, quantum)
+                            rule.contribution_of_seg(global_map, seg, ray, &q, b.r, quantum)
                         else {
-                            return true;
+                            return;
                         };
+                        let s = &samples[i];
                         if added {
                             s.global.add(units);
                         } else {
                             s.global.sub(units);
                         }
                         marks[i].fetch_or(INDIRECT_PATCHED, Ordering::Relaxed);
-                        true
                     },
                 );
             }
             if recompute_caustic {
                 mark_all(&marks, samples, CAUSTIC_NEW);
             } else if !caustic_changed.is_empty() {
-                let hierarchy = BallHierarchy::build(n, |i| {
-                    kept_point(i, CAUSTIC_NEW).then(|| (samples[i].p, samples[i].caustic_reach))
+                let hierarchy = BallHierarchy::build(n, rule.metric == Metric::TangentPlane, |i| {
+                    let s = &samples[i];
+                    kept_point(i, CAUSTIC_NEW).then_some(Ball {
+                        p: s.p,
+                        n: s.n,
+                        r: s.caustic_reach,
+                    })
                 });
-                stats.pairs_tested +=
-                    reverse(&caustic_changed, caustic_map, &hierarchy, |i, _, _, seg| {
-                        if !kept_point(i, CAUSTIC_NEW) {
-                            return false;
-                        }
-                        let s = &samples[i];
-                        let q = rule.query(s.p, s.n, rule.caustic_k);
-                        if GatherRule::reaches_caustic(caustic_map, seg, &q, s.caustic_reach) {
+                stats.pairs_tested += reverse_parallel(
+                    &caustic_changed,
+                    caustic_map,
+                    &hierarchy,
+                    |i, b, _, _, seg| {
+                        let q = rule.query(b.p, b.n, rule.caustic_k);
+                        if GatherRule::reaches_caustic(caustic_map, seg, &q, b.r) {
                             marks[i].fetch_or(CAUSTIC_NEW, Ordering::Relaxed);
                         }
-                        true
-                    });
+                    },
+                );
             }
         }
         stats.reverse_ms = ms(t);
@@ -417,38 +431,49 @@ impl FrameCache {
         let (global_map, caustic_map) = maps.maps();
         let rest_map = &*rest_map;
         let counts = [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)];
-        self.samples.par_iter_mut().zip(&marks).for_each_init(
-            || (KnnState::new(), QueryScratch::default(), Vec::new()),
-            |(state, scratch, found), (s, mark)| {
-                let m = mark.load(Ordering::Relaxed);
-                if !s.hit() || m & (GATHER_NEW | INDIRECT_NEW | CAUSTIC_NEW) == 0 {
-                    return;
-                }
-                let q = rule.query(s.p, s.n, rule.k);
-                if m & GATHER_NEW != 0 {
-                    counts[0].fetch_add(1, Ordering::Relaxed);
-                    s.radius = rest_map.radius(&q, state, found);
-                } else {
-                    if m & INDIRECT_NEW != 0 {
-                        counts[1].fetch_add(1, Ordering::Relaxed);
+        self.samples
+            .par_iter_mut()
+            .zip(&marks)
+            .with_min_len(1024)
+            .for_each_init(
+                || {
+                    (
+                        [KnnState::new(), KnnState::new()],
+                        QueryScratch::default(),
+                        Vec::new(),
+                    )
+                },
+                |([rest_state, caustic_state], scratch, found), (s, mark)| {
+                    let m = mark.load(Ordering::Relaxed);
+                    if !s.hit() || m & (GATHER_NEW | INDIRECT_NEW | CAUSTIC_NEW) == 0 {
+                        return;
                     }
-                    if m & CAUSTIC_NEW != 0 {
-                        counts[2].fetch_add(1, Ordering::Relaxed);
+                    let q = rule.query(s.p, s.n, rule.k);
+                    if m & GATHER_NEW != 0 {
+                        counts[0].fetch_add(1, Ordering::Relaxed);
+                        s.radius = rest_map.radius(&q, rest_state, found);
+                    } else {
+                        if m & INDIRECT_NEW != 0 {
+                            counts[1].fetch_add(1, Ordering::Relaxed);
+                        }
+                        if m & CAUSTIC_NEW != 0 {
+                            counts[2].fetch_add(1, Ordering::Relaxed);
+                        }
                     }
-                }
-                if m & (GATHER_NEW | INDIRECT_NEW) != 0 {
-                    let sum =
-                        rule.indirect_sum(global_map, store, &q, s.radius, quantum, scratch, found);
-                    s.global.set(sum);
-                }
-                if m & (GATHER_NEW | CAUSTIC_NEW) != 0 {
-                    let qc = rule.query(s.p, s.n, rule.caustic_k);
-                    let (e, reach) = rule.caustic(caustic_map, store, &qc, s.radius, state, found);
-                    s.caustic = e;
-                    s.caustic_reach = reach;
-                }
-            },
-        );
+                    if m & (GATHER_NEW | INDIRECT_NEW) != 0 {
+                        let sum = rule
+                            .indirect_sum(global_map, store, &q, s.radius, quantum, scratch, found);
+                        s.global.set(sum);
+                    }
+                    if m & (GATHER_NEW | CAUSTIC_NEW) != 0 {
+                        let qc = rule.query(s.p, s.n, rule.caustic_k);
+                        let (e, reach) =
+                            rule.caustic(caustic_map, store, &qc, s.radius, caustic_state, found);
+                        s.caustic = e;
+                        s.caustic_reach = reach;
+                    }
+                },
+            );
         let [gathered, indirect, caustic] = counts.map(AtomicU64::into_inner);
         stats.gathered = gathered;
         stats.indirect_recomputed = indirect;
@@ -470,7 +495,13 @@ impl FrameCache {
             + stats.indirect_recomputed
             + stats.caustic_recomputed
             + stats.indirect_patched;
-        let image = self.compose();
+        stats.pixels = (n / spp.max(1)) as u64;
+        stats.untouched_pixels = marks
+            .par_chunks(spp.max(1))
+            .filter(|px| px.iter().all(|m| m.load(Ordering::Relaxed) == 0))
+            .count() as u64;
+        let (image, nonfinite) = self.compose();
+        stats.nonfinite_samples = nonfinite;
         stats.compose_ms = ms(t);
         stats.total_ms = ms(start);
         (image, stats)
@@ -489,7 +520,8 @@ impl FrameCache {
             .map(|(i, s)| {
                 let reshade = c.lights
                     || (s.flags & CHAIN != 0 && (geometry || !c.materials.is_empty()))
-                    || (s.hit() && c.materials.binary_search(&s.material).is_ok())
+                    || (s.flags & (HIT | MET_SURFACE) != 0
+                        && c.materials.binary_search(&s.material).is_ok())
                     || (geometry && {
                         let camera_meets = if s.hit() {
                             segment_meets_any(eye, s.p, &boxes)
@@ -587,32 +619,37 @@ impl FrameCache {
         }
     }
 
-    /// The image from the kept samples.
-    fn compose(&self) -> Image {
+    /// The image from the kept samples, and how many samples were left out as not finite.
+    fn compose(&self) -> (Image, u64) {
         let spp = self.settings.spp as usize;
         let (w, h) = (self.settings.width, self.settings.height);
         let quantum = self.quantum;
-        let pixels: Vec<Rgb> = self
+        let pixels: Vec<(Rgb, u64)> = self
             .samples
             .par_chunks(spp)
             .map(|px| {
                 let mut sum = Rgb::BLACK;
+                let mut bad = 0;
                 for s in px {
                     let global = GatherRule::indirect_irradiance(s.global.get(), s.radius, quantum);
                     let l = s.radiance(global);
                     if l.is_finite() {
                         sum += l;
+                    } else {
+                        bad += 1;
                     }
                 }
-                sum / spp as f32
+                (sum / spp as f32, bad)
             })
             .collect();
         let mut image = Image::new(w as usize, h as usize);
-        for (i, p) in pixels.into_iter().enumerate() {
+        let mut nonfinite = 0;
+        for (i, (p, bad)) in pixels.into_iter().enumerate() {
             let (x, y) = tile_order_pixel(i, w, h);
             image.set(x as usize, y as usize, p.0);
+            nonfinite += bad;
         }
-        image
+        (image, nonfinite)
     }
 }
 
@@ -626,28 +663,38 @@ fn mark_all(marks: &[AtomicU8], samples: &[KeptSample], mark: u8) {
 }
 
 /// Offers each changed ray (`added`, ray) of `map` to the samples near its indexed
-/// segment; `test(sample, added, ray)` returns whether it tested the pair. Returns the
-/// pairs tested.
+/// segment, in order: `test(sample, ball, added, ray, segment)`. Returns the pairs
+/// offered.
 fn reverse(
     changed: &[(bool, &StoredRay)],
     map: &RayMap,
     hierarchy: &BallHierarchy,
-    test: impl Fn(usize, bool, &StoredRay, &Seg) -> bool + Sync,
+    mut test: impl FnMut(usize, &Ball, bool, &StoredRay, &Seg),
+) -> u64 {
+    let mut stack = Vec::new();
+    let mut pairs = 0;
+    for &(added, ray) in changed {
+        let Some(seg) = map.seg(ray) else {
+            continue;
+        };
+        hierarchy.for_each_near(&seg, &mut stack, |i, b| {
+            pairs += 1;
+            test(i, b, added, ray, &seg);
+        });
+    }
+    pairs
+}
+
+/// [`reverse`] over chunks of `changed` in parallel (`test` must be safe to run at once).
+fn reverse_parallel(
+    changed: &[(bool, &StoredRay)],
+    map: &RayMap,
+    hierarchy: &BallHierarchy,
+    test: impl Fn(usize, &Ball, bool, &StoredRay, &Seg) + Sync,
 ) -> u64 {
     changed
         .par_chunks(64)
-        .map_init(Vec::new, |stack, chunk| {
-            let mut pairs = 0;
-            for &(added, ray) in chunk {
-                let Some(seg) = map.seg(ray) else {
-                    continue;
-                };
-                hierarchy.for_each_near(&seg, stack, |i| {
-                    pairs += u64::from(test(i, added, ray, &seg));
-                });
-            }
-            pairs
-        })
+        .map(|chunk| reverse(chunk, map, hierarchy, &test))
         .sum()
 }
 

@@ -6,7 +6,8 @@
 //!   contributing its power times the estimator's per-ray weight (1 for the disc,
 //!   2cos/(1+cos) for the half-ball, cos for the line), summed exactly
 //!   ([`super::exact_sum`]) and divided by π r². At rest, with the rest-pose radius, the
-//!   rays counted are the k − 1 that the classic kNN estimate sums.
+//!   rays counted are the k − 1 that the classic kNN estimate sums (where fewer than k
+//!   rest rays lie within the radius cap, every ray below the cap).
 //! - **Caustic (per-frame kNN, capped):** the classic estimate over the k nearest caustic
 //!   rays, but no farther than the indirect radius; with fewer than k within it, the rays
 //!   within it over that disc. A changed caustic ray changes the answer only if it scores
@@ -160,7 +161,9 @@ impl GatherRule {
             max_distance: cap,
             ..*q
         };
-        map.knn_frozen(store, &q, state, found);
+        // Coherent: `state` (of this map's queries only) warm-starts from the previous
+        // answer; the answer is that of a cold query.
+        map.knn_coherent_frozen(store, &q, state, found);
         let r = if found.len() >= q.k {
             // The k-th ray sets the radius and is left out of the sum, as in the classic
             // estimate.

@@ -37,9 +37,9 @@ pub(crate) struct KeptSample {
     /// fewer rays lie within it, metres. A changed caustic ray scoring at most this
     /// changes the estimate.
     pub caustic_reach: f32,
-    /// Material of the diffuse point.
+    /// Material of the diffuse point (or, with [`MET_SURFACE`], of the first surface met).
     pub material: u32,
-    /// [`HIT`], [`CHAIN`], [`SHADOW_RAY`], [`SHADOW_TO_INFINITY`].
+    /// [`HIT`], [`CHAIN`], [`SHADOW_RAY`], [`SHADOW_TO_INFINITY`], [`MET_SURFACE`].
     pub flags: u32,
 }
 
@@ -54,6 +54,10 @@ pub(crate) const CHAIN: u32 = 2;
 pub(crate) const SHADOW_RAY: u32 = 4;
 /// The shadow ray is unbounded (a directional light); `shadow_end` is its direction.
 pub(crate) const SHADOW_TO_INFINITY: u32 = 8;
+/// The camera path met a surface but found no diffuse point there (a black or purely
+/// specular first surface it stopped at); `material` is that surface's, so that an edit of
+/// it re-traces the sample.
+pub(crate) const MET_SURFACE: u32 = 16;
 
 impl KeptSample {
     /// The sample's radiance, W·sr⁻¹·m⁻², from its terms and the global estimate `global`

@@ -3,10 +3,11 @@
 //!
 //! For each pixel sample a [`FrameCache`] keeps its first diffuse point (through any
 //! specular chain), the emission seen on the way, direct light by a shadow ray, and its two
-//! density estimates with the regions they gathered from. An edit dirties exactly the
-//! samples whose camera path or shadow ray meets a moved object's swept box (or ends on a
-//! changed material), every sample's direct light when a light changes, and the density
-//! terms whose gather region a changed ray enters — found by a reverse query of the
+//! density estimates with the regions they gathered from. An edit dirties the samples
+//! whose camera path or shadow ray meets a moved object's swept box (or ends on a changed
+//! material), every sample's direct light when a light changes, and the density terms
+//! whose gather region a changed ray may enter (each test conservative: it may re-do a
+//! term that did not change, never keep one that did) — found by a reverse query of the
 //! changed rays against the samples' gather balls, so its cost grows with the changed
 //! rays, not with the pixels.
 //!

@@ -85,14 +85,16 @@ impl RestMap {
 
     /// The radius at the point and normal of `q` (`q.k` = k): the k-th smallest score
     /// among the rest rays, or the cap when fewer than k score below it (frozen: the map
-    /// is not refined).
+    /// is not refined). `state` must serve only queries of this map.
     pub fn radius(&self, q: &KnnQuery, state: &mut KnnState, found: &mut Vec<Neighbor>) -> f32 {
         let cap = self.radius_cap();
         let q = KnnQuery {
             max_distance: cap,
             ..*q
         };
-        self.map.knn_frozen(&self.store, &q, state, found);
+        // Coherent: `state` warm-starts from the previous query's answer (the same answer
+        // as a cold query; samples come in tile order, so neighbours follow each other).
+        self.map.knn_coherent_frozen(&self.store, &q, state, found);
         if found.len() < q.k {
             return cap;
         }

@@ -2,7 +2,7 @@
 //! specular chain to the first diffuse point, and direct light there by a shadow ray —
 //! the same random numbers, in the same order, as the classic density renderer.
 
-use super::kept_sample::{CHAIN, HIT, KeptSample, SHADOW_RAY, SHADOW_TO_INFINITY};
+use super::kept_sample::{CHAIN, HIT, KeptSample, MET_SURFACE, SHADOW_RAY, SHADOW_TO_INFINITY};
 use crate::math::Vec2;
 use crate::render::{RenderSettings, front_normal, trace_camera_path};
 use crate::sampling::{CounterRng, Domain};
@@ -37,6 +37,10 @@ pub(crate) fn trace_sample(
         ..KeptSample::default()
     };
     let Some(vp) = path.visible else {
+        if let Some(m) = path.first_material {
+            out.flags |= MET_SURFACE;
+            out.material = m;
+        }
         return out;
     };
     let bsdf = Bsdf::new(

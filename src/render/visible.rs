@@ -33,6 +33,8 @@ pub struct CameraPath {
     pub emitted: Rgb,
     /// Specular bounces taken (also when no diffuse point was found).
     pub specular_bounces: u32,
+    /// Material of the first surface the camera ray hit, if any.
+    pub first_material: Option<u32>,
 }
 
 /// Follows `ray` through specular bounces (choosing each lobe with `rng`) to the first
@@ -64,11 +66,13 @@ pub fn trace_camera_path(
     let mut throughput = Rgb::WHITE;
     let mut emitted = Rgb::BLACK;
     let mut bounces = 0;
+    let mut first_material = None;
     for bounce in 0..=max_specular {
         bounces = bounce;
         let Some((_, si)) = scene.intersect(&ray) else {
             break;
         };
+        first_material.get_or_insert(si.material);
         let wo = -ray.dir;
         if bounce >= min_scatter {
             emitted += throughput * scene.emitted(&si, wo);
@@ -86,6 +90,7 @@ pub fn trace_camera_path(
                 }),
                 emitted,
                 specular_bounces: bounce,
+                first_material,
             };
         }
         if bounce == max_specular {
@@ -106,6 +111,7 @@ pub fn trace_camera_path(
         visible: None,
         emitted,
         specular_bounces: bounces,
+        first_material,
     }
 }
 
