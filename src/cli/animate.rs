@@ -322,8 +322,8 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             // A fresh engine traced every path: all of them count as affected, and the
             // previous frame's rays as removed.
             let (affected_paths, rays_removed, rays_added) = match &update {
-                Some(u) => (u.affected_paths, u.rays_removed, u.rays_added),
-                None => (total_paths, previous_rays, total_rays),
+                Some(u) if !initial => (u.affected_paths, u.rays_removed, u.rays_added),
+                _ => (total_paths, previous_rays, total_rays),
             };
             previous_rays = total_rays;
             log(format!(

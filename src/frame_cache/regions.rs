@@ -48,6 +48,8 @@ struct Node {
     /// The range of n·p over the balls (meaningful when all normals are equal).
     off_min: f32,
     off_max: f32,
+    /// The largest Σ|nᵢ·pᵢ| over the balls: the scale of n·p's rounding error.
+    off_scale: f32,
 }
 
 impl Node {
@@ -57,6 +59,7 @@ impl Node {
         n_max: Vec3::splat(f32::NEG_INFINITY),
         off_min: f32::INFINITY,
         off_max: f32::NEG_INFINITY,
+        off_scale: 0.0,
     };
 
     fn join(self, o: Node) -> Node {
@@ -66,6 +69,7 @@ impl Node {
             n_max: self.n_max.max(o.n_max),
             off_min: self.off_min.min(o.off_min),
             off_max: self.off_max.max(o.off_max),
+            off_scale: self.off_scale.max(o.off_scale),
         }
     }
 
@@ -87,7 +91,11 @@ impl Node {
         let on = s.o.dot(n);
         let (ta, tb) = ((self.off_max - on) / dn, (self.off_min - on) / dn);
         let (lo, hi) = (ta.min(tb), ta.max(tb));
-        let margin = 1e-4 * (1.0 + lo.abs().max(hi.abs()));
+        // The exact test divides (x − o)·n by d·n: its numerator and this one's differ by
+        // rounding of the order of ε·Σ|nᵢ|(|xᵢ| + |oᵢ|), which the division by a small
+        // |d·n| magnifies; and both quotients round relative to t.
+        let scale = self.off_scale + (n.abs() * s.o.abs()).element_sum();
+        let margin = 16.0 * f32::EPSILON * scale / -dn + 1e-4 * (1.0 + lo.abs().max(hi.abs()));
         let (t0, t1) = (s.t0.max(lo - margin), s.t1.min(hi + margin));
         t0 <= t1 && clip_interval(s.o, s.d, t0, t1, &self.bounds).is_some()
     }
@@ -151,6 +159,7 @@ impl BallHierarchy {
                             n_max: b.n,
                             off_min: off,
                             off_max: off,
+                            off_scale: (b.n.abs() * b.p.abs()).element_sum(),
                         })
                     })
             })
@@ -375,5 +384,61 @@ mod tests {
             2 * offered_total < unculled_total,
             "{offered_total} offered, {unculled_total} without plane culling"
         );
+    }
+
+    /// The plane culling's rounding margin: tilted planes 10 m from the origin, crossed at
+    /// grazing angles (|d·n| down to 10⁻⁵), where the culled and the exact crossing
+    /// parameters differ most.
+    #[test]
+    fn plane_culling_holds_at_grazing_angles_far_from_the_origin() {
+        let mut rng = CounterRng::new(Domain::Misc, 8, 0, 0);
+        let mut u = || rng.next_f32();
+        let mut missed = 0;
+        let mut crossings = 0;
+        for case in 0..200 {
+            let n = (Vec3::new(u(), u(), u()) - Vec3::splat(0.5)).normalize();
+            let (t1, t2) = (
+                n.any_orthonormal_vector(),
+                n.cross(n.any_orthonormal_vector()),
+            );
+            let origin = Vec3::splat(10.0) + Vec3::new(u(), u(), u());
+            let balls: Vec<Ball> = (0..8)
+                .map(|_| Ball {
+                    p: origin + (u() - 0.5) * 0.05 * t1 + (u() - 0.5) * 0.05 * t2,
+                    n,
+                    r: 0.005 + 0.01 * u(),
+                })
+                .collect();
+            let h = BallHierarchy::build(balls.len(), true, |i| Some(balls[i]));
+            let mut stack = Vec::new();
+            for k in 0..50 {
+                // A ray along the plane, dipping into it by |d·n| = 10^-5 .. 10^-1.
+                let along = (t1 * (u() - 0.5) + t2 * (u() - 0.5)).normalize();
+                let dip = 10f32.powf(-5.0 + 4.0 * (k as f32 / 50.0));
+                let d = (along - n * dip).normalize();
+                let target = balls[k % 8].p + (u() - 0.5) * 0.01 * along;
+                let o = target - d * (0.5 + u());
+                let s = Seg {
+                    o,
+                    d,
+                    t0: 0.0,
+                    t1: 3.0,
+                };
+                let mut offered = [false; 8];
+                h.for_each_near(&s, &mut stack, |i, _| offered[i] = true);
+                for (i, b) in balls.iter().enumerate() {
+                    if let Some((d2, _)) = s.plane_crossing_squared(b.p, b.n)
+                        && d2.sqrt() < b.r
+                        && d.dot(b.n) < 0.0
+                    {
+                        crossings += 1;
+                        missed += usize::from(!offered[i]);
+                    }
+                }
+            }
+            let _ = case;
+        }
+        assert!(crossings > 1000, "{crossings} crossings");
+        assert_eq!(missed, 0, "{missed} of {crossings} crossings not offered");
     }
 }
