@@ -32,15 +32,14 @@ use super::gather::GatherRule;
 use super::kept_sample::{CHAIN, HIT, KeptSample, MET_SURFACE, SHADOW_RAY, SHADOW_TO_INFINITY};
 use super::regions::{Ball, BallHierarchy};
 use super::rest_radius::{RestMap, RestRadius};
-use super::shade::trace_sample;
+use super::shade::{camera_ray, trace_sample};
 use crate::color::Rgb;
 use crate::image::Image;
-use crate::math::{Aabb, Vec2, Vec3};
+use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, StoredRay};
 use crate::raymap::geometry::{Seg, clip_interval};
 use crate::raymap::{KnnQuery, KnnState, Metric, QueryScratch, RayMap};
 use crate::render::{DensityCache, RenderSettings, is_caustic, is_global};
-use crate::sampling::{CounterRng, Domain};
 use crate::scene::Camera;
 use crate::shading::PreparedScene;
 
@@ -526,16 +525,8 @@ impl FrameCache {
                         let camera_meets = if s.hit() {
                             segment_meets_any(eye, s.p, &boxes)
                         } else {
-                            let (x, y) = tile_order_pixel(i / spp, w, h);
-                            let pixel = u64::from(y) * u64::from(w) + u64::from(x);
-                            let mut rng = CounterRng::new(
-                                Domain::Pixel,
-                                settings.seed,
-                                pixel,
-                                (i % spp) as u32,
-                            );
-                            let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
-                            let ray = camera.generate_ray(film, w, h);
+                            let pixel = tile_order_pixel(i / spp, w, h);
+                            let (ray, _) = camera_ray(camera, settings, pixel, (i % spp) as u32);
                             meets_any(ray.origin, ray.dir, f32::INFINITY, &boxes)
                         };
                         camera_meets

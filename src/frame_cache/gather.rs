@@ -84,12 +84,7 @@ impl GatherRule {
         r: f32,
         quantum: Quantum,
     ) -> Option<[i64; 3]> {
-        let score = map.knn_score(ray, q)?;
-        if score >= r {
-            return None;
-        }
-        let w = self.ray_weight(ray, q.normal)?;
-        Some(quantum.rgb_units(ray.power * w))
+        self.contribution_of_seg(map, &map.seg(ray)?, ray, q, r, quantum)
     }
 
     /// [`GatherRule::contribution`] of a ray given with its indexed segment in `map`.

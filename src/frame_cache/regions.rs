@@ -395,7 +395,7 @@ mod tests {
         let mut u = || rng.next_f32();
         let mut missed = 0;
         let mut crossings = 0;
-        for case in 0..200 {
+        for _ in 0..200 {
             let n = (Vec3::new(u(), u(), u()) - Vec3::splat(0.5)).normalize();
             let (t1, t2) = (
                 n.any_orthonormal_vector(),
@@ -436,7 +436,6 @@ mod tests {
                     }
                 }
             }
-            let _ = case;
         }
         assert!(crossings > 1000, "{crossings} crossings");
         assert_eq!(missed, 0, "{missed} of {crossings} crossings not offered");

@@ -95,10 +95,7 @@ impl RestMap {
         // Coherent: `state` warm-starts from the previous query's answer (the same answer
         // as a cold query; samples come in tile order, so neighbours follow each other).
         self.map.knn_coherent_frozen(&self.store, &q, state, found);
-        if found.len() < q.k {
-            return cap;
-        }
-        found.last().map_or(cap, |nb| nb.distance)
+        kth_or_cap(found, q.k, cap)
     }
 
     /// Refines the map around `points`, in parallel.
@@ -121,9 +118,14 @@ impl RestMap {
             ..*q
         };
         self.map.knn(&self.store, &q, state, found);
-        if found.len() < q.k {
-            return cap;
-        }
-        found.last().map_or(cap, |nb| nb.distance)
+        kth_or_cap(found, q.k, cap)
     }
+}
+
+/// The k-th answer's distance, or the cap when fewer than `k` rays lie within it.
+fn kth_or_cap(found: &[Neighbor], k: usize, cap: f32) -> f32 {
+    if found.len() < k {
+        return cap;
+    }
+    found.last().map_or(cap, |nb| nb.distance)
 }

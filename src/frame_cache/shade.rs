@@ -3,11 +3,26 @@
 //! the same random numbers, in the same order, as the classic density renderer.
 
 use super::kept_sample::{CHAIN, HIT, KeptSample, MET_SURFACE, SHADOW_RAY, SHADOW_TO_INFINITY};
-use crate::math::Vec2;
+use crate::math::{Ray, Vec2};
 use crate::render::{RenderSettings, front_normal, trace_camera_path};
 use crate::sampling::{CounterRng, Domain};
 use crate::scene::Camera;
 use crate::shading::{Bsdf, PreparedScene, sample_light};
+
+/// The camera ray of sample `s` of pixel (`x`, `y`), and the sample's random stream
+/// positioned after the film jitter it drew.
+pub(crate) fn camera_ray(
+    camera: &Camera,
+    settings: &RenderSettings,
+    (x, y): (u32, u32),
+    s: u32,
+) -> (Ray, CounterRng) {
+    let (w, h) = (settings.width, settings.height);
+    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
+    let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
+    let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
+    (camera.generate_ray(film, w, h), rng)
+}
 
 /// Traces sample `s` of pixel (`x`, `y`) (`pixel` = y · width + x): every field but the
 /// density estimates (`global`, `radius`, `caustic`, `caustic_reach`).
@@ -18,11 +33,7 @@ pub(crate) fn trace_sample(
     (x, y): (u32, u32),
     s: u32,
 ) -> KeptSample {
-    let (w, h) = (settings.width, settings.height);
-    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
-    let mut rng = CounterRng::new(Domain::Pixel, settings.seed, pixel, s);
-    let film = Vec2::new(x as f32, y as f32) + rng.next_2d();
-    let ray = camera.generate_ray(film, w, h);
+    let (ray, mut rng) = camera_ray(camera, settings, (x, y), s);
     let min = settings.min_scatter;
     let path = trace_camera_path(
         scene,
