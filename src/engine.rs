@@ -756,7 +756,8 @@ impl Engine {
             (StoreDelta::Replaced(r), Some(c))
                 if r.replaced() * CACHE_REBUILD_FRACTION <= self.store.ray_count() =>
             {
-                c.patch(&self.store, &r.removed, &r.added);
+                // Renders that keep their frame query the indirect map by range only.
+                c.patch(&self.store, &r.removed, &r.added, keeps_frame);
             }
             (_, None) => {}
             _ => *cache = None,
@@ -808,7 +809,8 @@ impl Engine {
         }
         if DensityCache::serves(&density) {
             let mut slot = self.density.lock().unwrap_or_else(PoisonError::into_inner);
-            let cache = self.take_density_cache(&mut slot, density.extension);
+            let mut cache = self.take_density_cache(&mut slot, density.extension);
+            cache.drop_stale(&self.store);
             let mut maps = DensityMaps::from_cache(
                 &self.prepared,
                 Arc::clone(&self.store),

@@ -32,13 +32,14 @@ use super::gather::GatherRule;
 use super::kept_sample::{CHAIN, HIT, KeptSample, MET_SURFACE, SHADOW_RAY, SHADOW_TO_INFINITY};
 use super::regions::{Ball, BallHierarchy};
 use super::rest_radius::{RestMap, RestRadius};
+use super::scratch_pool::ScratchPool;
 use super::shade::{camera_ray, trace_sample};
 use crate::color::Rgb;
 use crate::image::Image;
 use crate::math::{Aabb, Vec3};
 use crate::paths::{PathStore, StoredRay};
 use crate::raymap::geometry::{Seg, clip_interval};
-use crate::raymap::{KnnQuery, KnnState, Metric, QueryScratch, RayMap};
+use crate::raymap::{KnnQuery, Metric, RayMap};
 use crate::render::{DensityCache, RenderSettings, is_caustic, is_global};
 use crate::scene::Camera;
 use crate::shading::PreparedScene;
@@ -145,6 +146,8 @@ pub struct FrameCache {
     samples: Vec<KeptSample>,
     /// Indirect and caustic rays in the store as of this frame.
     rays: [usize; 2],
+    /// Query scratch of the gather phase, kept between frames.
+    scratch: ScratchPool,
 }
 
 impl std::fmt::Debug for FrameCache {
@@ -235,6 +238,7 @@ impl FrameCache {
             quantum: inputs.quantum,
             samples: (0..count).map(|_| KeptSample::default()).collect(),
             rays: [0; 2],
+            scratch: ScratchPool::default(),
         };
         let (image, stats) = cache.run(inputs, None);
         (cache, image, stats)
@@ -435,14 +439,15 @@ impl FrameCache {
             .zip(&marks)
             .with_min_len(1024)
             .for_each_init(
-                || {
-                    (
-                        [KnnState::new(), KnnState::new()],
-                        QueryScratch::default(),
-                        Vec::new(),
-                    )
-                },
-                |([rest_state, caustic_state], scratch, found), (s, mark)| {
+                || self.scratch.take(),
+                |pooled, (s, mark)| {
+                    let pooled = &mut **pooled;
+                    let (rest_state, caustic_state, scratch, found) = (
+                        &mut pooled.rest,
+                        &mut pooled.caustic,
+                        &mut pooled.range,
+                        &mut pooled.found,
+                    );
                     let m = mark.load(Ordering::Relaxed);
                     if !s.hit() || m & (GATHER_NEW | INDIRECT_NEW | CAUSTIC_NEW) == 0 {
                         return;
@@ -581,16 +586,21 @@ impl FrameCache {
         let points: Vec<Vec3> = picked.iter().map(|(s, _)| s.p).collect();
         rest.refine_around(&points);
         let (global, caustic) = maps.maps_mut();
-        global.refine_around(&points);
-        caustic.refine_around(&points);
+        global.refine_around(store, &points);
+        caustic.refine_around(store, &points);
         // Then the queries themselves, lazily, on a sparse subset: what else they reach.
-        let mut state = KnnState::new();
-        let mut scratch = QueryScratch::default();
-        let mut found = Vec::new();
+        let mut pooled = self.scratch.take();
+        let pooled = &mut *pooled;
+        let (rest_state, caustic_state, scratch, found) = (
+            &mut pooled.rest,
+            &mut pooled.caustic,
+            &mut pooled.range,
+            &mut pooled.found,
+        );
         for (s, m) in picked.iter().step_by(if from_scratch { 1 } else { 4 }) {
             let q = rule.query(s.p, s.n, rule.k);
             let r = if m & GATHER_NEW != 0 {
-                rest.warm_radius(&q, &mut state, &mut found)
+                rest.warm_radius(&q, rest_state, found)
             } else {
                 s.radius
             };
@@ -598,14 +608,14 @@ impl FrameCache {
                 continue;
             }
             if m & (GATHER_NEW | INDIRECT_NEW) != 0 {
-                global.range(store, &rule.superset(&q, r), &mut scratch, &mut found);
+                global.range(store, &rule.superset(&q, r), scratch, found);
             }
             if m & (GATHER_NEW | CAUSTIC_NEW) != 0 {
                 let qc = KnnQuery {
                     max_distance: r,
                     ..rule.query(s.p, s.n, rule.caustic_k)
                 };
-                caustic.knn(store, &qc, &mut state, &mut found);
+                caustic.knn(store, &qc, caustic_state, found);
             }
         }
     }

@@ -28,6 +28,7 @@ mod gather;
 mod kept_sample;
 mod regions;
 mod rest_radius;
+mod scratch_pool;
 mod shade;
 
 pub use changes::FrameChanges;

@@ -101,7 +101,7 @@ impl RestMap {
     /// Refines the map around `points`, in parallel.
     pub fn refine_around(&mut self, points: &[Vec3]) {
         if self.store.ray_count() > 0 {
-            self.map.refine_around(points);
+            self.map.refine_around(&self.store, points);
         }
     }
 

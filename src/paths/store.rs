@@ -1,4 +1,4 @@
-use slotmap::SlotMap;
+use slotmap::{Key, SlotMap};
 
 use crate::math::prefetch;
 use crate::paths::{RayKey, StoredRay};
@@ -25,6 +25,10 @@ pub type PathKeys = smallvec::SmallVec<[RayKey; 4]>;
 pub struct PathStore {
     paths: Vec<PhotonPath>,
     rays: SlotMap<RayKey, StoredRay>,
+    /// Per slot, the version of its live key (0 for a free slot): liveness in 4 bytes a
+    /// slot, for indexes that check many keys (a slotmap lookup reads the slot's whole
+    /// ray).
+    live: Vec<u32>,
     /// Rays removed over the store's life: an index built when this was `n` holds no
     /// removed key while it is still `n`.
     removals: u64,
@@ -37,6 +41,7 @@ impl PathStore {
         PathStore {
             paths: Vec::with_capacity(paths),
             rays: SlotMap::with_capacity_and_key(rays),
+            live: Vec::with_capacity(rays + 1),
             removals: 0,
         }
     }
@@ -69,6 +74,26 @@ impl PathStore {
     #[must_use]
     pub fn ray(&self, key: RayKey) -> Option<&StoredRay> {
         self.rays.get(key)
+    }
+
+    /// Whether `key` names a live ray (as `ray(key).is_some()`, reading 4 bytes).
+    #[inline]
+    #[must_use]
+    pub fn is_live(&self, key: RayKey) -> bool {
+        let bits = key.data().as_ffi();
+        self.live
+            .get((bits & 0xffff_ffff) as usize)
+            .is_some_and(|&v| v == (bits >> 32) as u32)
+    }
+
+    /// Records `key` as the live key of its slot.
+    fn mark_live(live: &mut Vec<u32>, key: RayKey) {
+        let bits = key.data().as_ffi();
+        let slot = (bits & 0xffff_ffff) as usize;
+        if slot >= live.len() {
+            live.resize(slot + 1, 0);
+        }
+        live[slot] = (bits >> 32) as u32;
     }
 
     /// Starts loading the slot of the live ray `key` into the cache (a hint for callers
@@ -137,6 +162,7 @@ impl PathStore {
         let path = &mut self.paths[i as usize];
         for k in path.rays.drain(from.min(path.rays.len())..) {
             if let Some(r) = self.rays.remove(k) {
+                self.live[(k.data().as_ffi() & 0xffff_ffff) as usize] = 0;
                 self.removals += 1;
                 out.push((k, r));
             }
@@ -198,6 +224,7 @@ impl PathStore {
             r.path = i;
             r.bounce = path.rays.len() as u8;
             let k = self.rays.insert(r);
+            Self::mark_live(&mut self.live, k);
             self.paths[i as usize].rays.push(k);
             new_key(k, &r);
         }
@@ -231,7 +258,11 @@ impl PathStore {
                 .iter()
                 .filter_map(|&k| self.rays.get(k))
                 .filter(|r| keep(r))
-                .map(|r| out.rays.insert(*r))
+                .map(|r| {
+                    let k = out.rays.insert(*r);
+                    Self::mark_live(&mut out.live, k);
+                    k
+                })
                 .collect();
             out.paths.push(PhotonPath {
                 light: path.light,
@@ -351,6 +382,31 @@ mod tests {
             assert_eq!((r.path, usize::from(r.bounce)), (p, 3 + i));
         }
         assert_eq!(&s.path(p).rays[3..], &[added[0].0, added[1].0]);
+    }
+
+    proptest::proptest! {
+        /// `is_live` agrees with the slotmap for every key ever handed out, through
+        /// truncations, appends (reusing slots) and subsets.
+        #[test]
+        fn is_live_agrees_with_the_slotmap(ops in proptest::collection::vec((0u32..6, 0usize..4, 0usize..4), 1..60)) {
+            let mut s = PathStore::default();
+            let mut seen = Vec::new();
+            for _ in 0..6 {
+                s.push_path(0, [ray(0.0), ray(1.0)]);
+            }
+            for (path, from, add) in ops {
+                seen.extend(s.truncate_path(path, from).into_iter().map(|(k, _)| k));
+                seen.extend(s.append_rays(path, (0..add).map(|i| ray(i as f32))));
+                for &k in &seen {
+                    proptest::prop_assert_eq!(s.is_live(k), s.ray(k).is_some());
+                }
+            }
+            let sub = s.subset(|r| r.bounce % 2 == 0);
+            for (k, _) in sub.rays() {
+                proptest::prop_assert!(sub.is_live(k));
+            }
+            proptest::prop_assert!(!sub.is_live(RayKey::default()));
+        }
     }
 
     #[test]

@@ -164,7 +164,7 @@ impl RayMap {
         }
         merged.sort_unstable_by_key(|r| r.key);
         merged.dedup_by_key(|r| r.key);
-        merged.retain(|r| store.ray(r.key).is_some());
+        merged.retain(|r| store.is_live(r.key));
         let refs: Vec<LeafRay> = merged.as_slice().into();
         self.ref_total = self.ref_total - removed_refs + refs.len();
         self.arena.live -= freed;

@@ -217,7 +217,7 @@ impl RayMap {
         // Keep the live rays (their segment copies are exact); rays may have left the store
         // without the map being told (deferred removals, or removals from the store only).
         let before = refs.len();
-        refs.retain(|r| store.ray(r.key).is_some());
+        refs.retain(|r| store.is_live(r.key));
         self.ref_total -= before - refs.len();
         let n = refs.len();
         let mut scratch = std::mem::take(&mut self.split);
@@ -252,7 +252,7 @@ impl RayMap {
             };
             return false;
         }
-        let prepared = self.prepare(&self.arena.nodes[idx], plan, &refs, &scratch);
+        let prepared = self.prepare(&self.arena.nodes[idx], plan, &refs, &scratch, None);
         self.split = scratch;
         drop(refs);
         self.commit(i, n, prepared);
@@ -263,17 +263,24 @@ impl RayMap {
     /// can be worked on in parallel); [`RayMap::apply_outcome`] then makes it so. The map
     /// must hold no deferred removals (their counts would be lost); references to rays
     /// removed from the store only are kept, and skipped by queries as ever.
-    pub(crate) fn prepare_leaf_split(&self, i: u32, scratch: &mut SplitScratch) -> SplitOutcome {
+    pub(crate) fn prepare_leaf_split(
+        &self,
+        i: u32,
+        scratch: &mut SplitScratch,
+        store: &PathStore,
+    ) -> SplitOutcome {
         debug_assert!(self.deferred.is_empty());
         if !self.wants_split(i) {
             return SplitOutcome::Keep;
         }
         let node = &self.arena.nodes[i as usize];
-        let NodeKind::Leaf { refs, .. } = &node.kind else {
+        let NodeKind::Leaf { refs, stale, .. } = &node.kind else {
             return SplitOutcome::Keep;
         };
+        // A leaf left stale by lazy removals drops its stale keys into no child.
+        let live = (*stale > 0).then_some(store);
         match self.plan_split(node, refs, scratch) {
-            Some(plan) => SplitOutcome::Split(self.prepare(node, plan, refs, scratch)),
+            Some(plan) => SplitOutcome::Split(self.prepare(node, plan, refs, scratch, live)),
             None => SplitOutcome::Settle,
         }
     }
@@ -421,14 +428,17 @@ impl RayMap {
     }
 
     /// The children of leaf `node` under `plan` (as [`RayMap::plan_split`] left `scratch`
-    /// for it): their boxes and references, the leaf itself untouched.
+    /// for it): their boxes and references (only those `live` holds, when given), the
+    /// leaf itself untouched.
     fn prepare(
         &self,
         node: &Node,
         plan: Plan,
         refs: &[LeafRay],
         scratch: &SplitScratch,
+        live: Option<&PathStore>,
     ) -> PreparedSplit {
+        let keep = |r: &LeafRay| live.is_none_or(|s| s.is_live(r.key));
         let bounds = node.bounds;
         let mut left: Vec<LeafRay> = Vec::new();
         let mut right: Vec<LeafRay> = Vec::new();
@@ -440,6 +450,9 @@ impl RayMap {
                 right.reserve_exact(nr);
                 debug_assert_eq!(scratch.sides.len(), refs.len());
                 for (r, &side) in refs.iter().zip(&scratch.sides) {
+                    if !keep(r) {
+                        continue;
+                    }
                     if side & 1 != 0 {
                         left.push(*r);
                     }
@@ -450,7 +463,7 @@ impl RayMap {
                 split_box(&bounds, axis, pos)
             }
             Plan::Directional { axis } => {
-                for r in refs {
+                for r in refs.iter().filter(|r| keep(r)) {
                     if r.seg.d[axis] < 0.0 {
                         left.push(*r);
                     } else {

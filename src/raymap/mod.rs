@@ -110,7 +110,21 @@ pub struct RayMapSettings {
     /// holding one is computed again, so this suits maps that answer box queries (the
     /// engine's invalidation map), not maps for density estimates.
     pub defer_large_leaf_removals: bool,
+    /// Let [`RayMap::patch`] leave a leaf's removed rays in it as stale references until
+    /// they would reach 1/[`LAZY_STALE_FRACTION`] of its references, when the leaf is
+    /// filtered against the store's live keys (default false; ignored with
+    /// `defer_large_leaf_removals`). A patch then reads about that many references per
+    /// removed one, where filtering at once reads every reference of every leaf a removed
+    /// ray reaches (in a refined map most of the map). Range queries skip stale keys with
+    /// the store lookup they make anyway, but a kNN answer holding one is computed again:
+    /// this suits maps that answer range queries (the rest-radius estimate's indirect
+    /// map); [`RayMap::set_lazy_leaf_removals`] turns it off and drops the stale keys.
+    pub lazy_leaf_removals: bool,
 }
+
+/// See [`RayMapSettings::lazy_leaf_removals`]: stale references a leaf may hold, as a
+/// fraction of its references (1/16).
+pub const LAZY_STALE_FRACTION: usize = 16;
 
 impl RayMapSettings {
     /// The defaults: 64 rays per leaf, depth 30, extent 1e-3, children of at most 7/8 of
@@ -128,6 +142,7 @@ impl RayMapSettings {
         directional_below_refs: 128,
         candidate_set: CandidateSet::Heap,
         defer_large_leaf_removals: false,
+        lazy_leaf_removals: false,
     };
 }
 

@@ -35,7 +35,7 @@ use slotmap::Key;
 use super::geometry::Seg;
 use super::leaf_ray::LeafRay;
 use super::node::NodeKind;
-use super::{RayMap, RayMapSettings};
+use super::{LAZY_STALE_FRACTION, RayMap, RayMapSettings};
 use crate::paths::{PathStore, RayKey, StoredRay};
 
 /// Rays per parallel walk task (large enough to amortise the task, small enough to balance).
@@ -226,7 +226,7 @@ impl RayMap {
         removed: &[(RayKey, StoredRay)],
         new_refs: &[LeafRay],
     ) -> PatchStats {
-        let stats = self.apply_patch(removed, new_refs);
+        let stats = self.apply_patch(removed, new_refs, Some(store));
         if stats.refs_added > 0 && !self.fits(0) {
             self.make_room(store, 0, None);
         }
@@ -239,12 +239,41 @@ impl RayMap {
     /// references for a while (see the module docs). Returns the number of references
     /// dropped now.
     pub fn remove_batch(&mut self, rays: &[(RayKey, StoredRay)]) -> usize {
-        self.apply_patch(rays, &[]).refs_removed
+        self.apply_patch(rays, &[], None).refs_removed
     }
 
-    /// The patch itself: drops the references of `removed` (or defers them), appends
-    /// `new_refs`.
-    fn apply_patch(&mut self, removed: &[(RayKey, StoredRay)], new_refs: &[LeafRay]) -> PatchStats {
+    /// Turns [`RayMapSettings::lazy_leaf_removals`] on or off. Turning it off filters
+    /// every leaf holding stale references against `store`'s live keys, so that later kNN
+    /// answers meet none.
+    pub fn set_lazy_leaf_removals(&mut self, store: &PathStore, on: bool) {
+        if !on && self.settings.lazy_leaf_removals {
+            let dropped: usize = self
+                .arena
+                .nodes
+                .par_iter_mut()
+                .map(|node| match &mut node.kind {
+                    NodeKind::Leaf { refs, stale, .. } if *stale > 0 => {
+                        let before = refs.len();
+                        refs.retain(|r| store.is_live(r.key));
+                        *stale = 0;
+                        before - refs.len()
+                    }
+                    _ => 0,
+                })
+                .sum();
+            self.ref_total -= dropped;
+        }
+        self.settings.lazy_leaf_removals = on;
+    }
+
+    /// The patch itself: drops the references of `removed` (or defers them, or leaves
+    /// them stale), appends `new_refs`. Without `store` no leaf is left stale.
+    fn apply_patch(
+        &mut self,
+        removed: &[(RayKey, StoredRay)],
+        new_refs: &[LeafRay],
+        store: Option<&PathStore>,
+    ) -> PatchStats {
         let nodes = self.arena.nodes.len();
 
         // The leaves each new reference goes to; the removed keys' set is built meanwhile
@@ -325,7 +354,10 @@ impl RayMap {
 
         let settings = self.settings;
         let deferred = &self.deferred;
-        let (refs_removed, refs_added, leaves_touched) = self
+        // Lazy leaves (see `RayMapSettings::lazy_leaf_removals`) need the live keys.
+        let live =
+            store.filter(|_| settings.lazy_leaf_removals && !settings.defer_large_leaf_removals);
+        let (refs_removed, refs_added, leaves_touched, refs_left_stale) = self
             .arena
             .nodes
             .par_iter_mut()
@@ -337,16 +369,31 @@ impl RayMap {
                     stale,
                 } = &mut node.kind
                 else {
-                    return (0, 0, 0);
+                    return (0, 0, 0, 0);
                 };
                 let old_stale = flush && *stale > 0;
                 if c == 0 && a == b && !old_stale {
-                    return (0, 0, 0);
+                    return (0, 0, 0, 0);
                 }
                 let before = refs.len();
                 let defer = !flush && c != u32::MAX && defers_filtering(&settings, before);
+                let mut left_stale = 0;
                 if c > 0 && defer {
                     *stale += c;
+                } else if let (Some(store), true) = (live, c > 0) {
+                    // The walk's count is an upper bound (a reached leaf may not hold a
+                    // removed ray), so the leaf is filtered no later than it should be.
+                    if c != u32::MAX
+                        && (*stale as usize + c as usize) * LAZY_STALE_FRACTION < before
+                    {
+                        *stale += c;
+                        left_stale = c as usize;
+                    } else if *stale > 0 {
+                        refs.retain(|r| !gone.contains(r.key) && store.is_live(r.key));
+                        *stale = 0;
+                    } else {
+                        refs.retain(|r| !gone.contains(r.key));
+                    }
                 } else if c > 0 || old_stale {
                     // Filtering drops this leaf's earlier stale references too.
                     if *stale > 0 && !deferred.is_empty() {
@@ -358,7 +405,16 @@ impl RayMap {
                 }
                 let dropped = before - refs.len();
                 let mut dirs = (node.dir_min, node.dir_max);
-                refs.reserve(b as usize - a as usize);
+                // Grown by an eighth, not doubled: leaves are built to their exact size,
+                // so the first patch reaching a refined map's leaves would otherwise copy
+                // most of its references into twice the memory (in the large room at
+                // 10⁶ paths, 1.6 GB into 3.2 GB, a second of page faults at the first
+                // edit). An eighth covers what later patches add before lazy leaves
+                // are filtered (1/16 stale).
+                let extra = b as usize - a as usize;
+                if refs.capacity() - refs.len() < extra {
+                    refs.reserve_exact(extra.max(refs.len() / 8).max(8));
+                }
                 for &j in &order[a as usize..b as usize] {
                     let r = new_refs[j as usize];
                     dirs = (dirs.0.min(r.seg.d), dirs.1.max(r.seg.d));
@@ -367,9 +423,12 @@ impl RayMap {
                 (node.dir_min, node.dir_max) = dirs;
                 // Changed references may now split; so may stale ones be dropped by a split.
                 *settled = false;
-                (dropped, (b - a) as usize, 1)
+                (dropped, (b - a) as usize, 1, left_stale)
             })
-            .reduce(|| (0, 0, 0), |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2));
+            .reduce(
+                || (0, 0, 0, 0),
+                |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2, x.3 + y.3),
+            );
         if flush {
             self.deferred.clear();
             self.deferred_refs = 0;
@@ -383,7 +442,7 @@ impl RayMap {
             refs_added,
             rays_indexed: new_refs.len(),
             leaves_touched,
-            refs_deferred,
+            refs_deferred: refs_deferred + refs_left_stale,
             flushed: flush,
             walked: walk,
         }
@@ -696,5 +755,96 @@ mod tests {
             map.reference_count()
         );
         assert!(most_stale > 0, "no stale reference was ever held");
+    }
+
+    #[test]
+    fn lazy_leaves_keep_a_bounded_share_of_stale_keys_and_answers_stay_exact() {
+        use super::LAZY_STALE_FRACTION;
+        use crate::raymap::{Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery};
+        let mut store = PathStore::default();
+        for p in 0..200 {
+            store.push_path(0, (p * 20..p * 20 + 20).map(ray).collect::<Vec<_>>());
+        }
+        let settings = RayMapSettings {
+            max_leaf_rays: 300,
+            lazy_leaf_removals: true,
+            ..RayMapSettings::default()
+        };
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let mut map = RayMap::build_eager(&store, b, settings);
+        assert!(map.leaf_count() > 1, "the test wants several leaves");
+        let mut exact = map.clone();
+        exact.settings.lazy_leaf_removals = false;
+        let stale_of = |m: &RayMap, store: &PathStore| -> Vec<(usize, usize)> {
+            m.arena
+                .nodes
+                .iter()
+                .filter_map(|n| match &n.kind {
+                    super::NodeKind::Leaf { refs, .. } => {
+                        let dead = refs.iter().filter(|r| !store.is_live(r.key)).count();
+                        Some((dead, refs.len()))
+                    }
+                    _ => None,
+                })
+                .collect()
+        };
+        let mut left_stale = 0;
+        for round in 0..60u32 {
+            let (mut gone, mut added) = (Vec::new(), Vec::new());
+            for p in [round as usize * 7 % 200, (round as usize * 7 + 101) % 200] {
+                gone.extend(store.truncate_path(p as u32, 12));
+                let first = 10_000 + (round as usize * 200 + p) * 8;
+                added.extend(store.append_rays(p as u32, (first..first + 8).map(ray)));
+            }
+            left_stale += map.patch(&store, &gone, &added).refs_deferred;
+            assert_eq!(exact.patch(&store, &gone, &added).refs_deferred, 0);
+            // Every leaf's stale keys stay under 1/16 of its references.
+            for (dead, refs) in stale_of(&map, &store) {
+                assert!(dead * LAZY_STALE_FRACTION <= refs, "{dead} stale of {refs}");
+            }
+            // Refining around points drops the stale keys of the leaves it splits.
+            if round == 30 {
+                let before = stale_of(&map, &store).iter().map(|s| s.0).sum::<usize>();
+                let points: Vec<Vec3> = (0..50).map(|i| Vec3::splat(0.02 * i as f32)).collect();
+                map.refine_around(&store, &points);
+                let after = stale_of(&map, &store).iter().map(|s| s.0).sum::<usize>();
+                assert!(
+                    after <= before,
+                    "{after} stale after refining, {before} before"
+                );
+            }
+            if round % 5 != 4 {
+                continue;
+            }
+            map.validate(&store).unwrap();
+            let mut fresh = RayMap::build_eager(&store, b, settings);
+            let mut scratch = QueryScratch::new();
+            for q in 0..20 {
+                let x = Vec3::new(0.05 * q as f32, 0.5, 0.3 + 0.02 * q as f32);
+                let range = RangeQuery::new(Domain::Sphere { x, r: 0.2 });
+                let (mut a, mut f) = (Vec::new(), Vec::new());
+                map.range_frozen(&store, &range, &mut scratch, &mut a);
+                fresh.range(&store, &range, &mut scratch, &mut f);
+                let mut a: Vec<_> = a.iter().map(|n| n.key).collect();
+                let mut f: Vec<_> = f.iter().map(|n| n.key).collect();
+                a.sort_unstable();
+                f.sort_unstable();
+                assert_eq!(a, f);
+                let knn = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
+                let (mut a, mut f) = (Vec::new(), Vec::new());
+                let mut state = KnnState::new();
+                map.knn_frozen(&store, &knn, &mut state, &mut a);
+                fresh.knn(&store, &knn, &mut state, &mut f);
+                let d = |v: &Vec<crate::raymap::Neighbor>| {
+                    v.iter().map(|n| n.distance).collect::<Vec<_>>()
+                };
+                assert_eq!(d(&a), d(&f));
+            }
+        }
+        assert!(left_stale > 0, "no removal was left stale");
+        // Turning lazy removals off drops every stale key.
+        map.set_lazy_leaf_removals(&store, false);
+        assert!(stale_of(&map, &store).iter().all(|s| s.0 == 0));
+        map.validate(&store).unwrap();
     }
 }

@@ -13,14 +13,17 @@ use rayon::prelude::*;
 use super::RayMap;
 use super::build::{SplitOutcome, SplitScratch};
 use crate::math::Vec3;
+use crate::paths::PathStore;
 
 impl RayMap {
     /// Splits, level by level and each level in parallel, every leaf whose padded box
     /// holds one of `points` (metres) while the split rules and the memory budget allow:
     /// a split that would exceed the budget is not made (nothing is collapsed here; lazy
     /// refinement does that). Does nothing with deferred removals pending (lazy refinement
-    /// handles them). Returns the number of splits made.
-    pub fn refine_around(&mut self, points: &[Vec3]) -> usize {
+    /// handles them). Stale keys of the split leaves (see
+    /// [`super::RayMapSettings::lazy_leaf_removals`]) are dropped against `store`, the
+    /// map's store. Returns the number of splits made.
+    pub fn refine_around(&mut self, store: &PathStore, points: &[Vec3]) -> usize {
         if !self.deferred.is_empty() {
             return 0;
         }
@@ -40,7 +43,7 @@ impl RayMap {
             let outcomes: Vec<SplitOutcome> = frontier
                 .par_iter()
                 .map_init(SplitScratch::default, |scratch, &(i, _)| {
-                    map.prepare_leaf_split(i, scratch)
+                    map.prepare_leaf_split(i, scratch, store)
                 })
                 .collect();
             let mut old_lists = Vec::new();
@@ -128,7 +131,7 @@ mod tests {
                 .unwrap();
             pool.install(|| {
                 let mut map = RayMap::new(&store, root, settings);
-                let splits = map.refine_around(&points);
+                let splits = map.refine_around(&store, &points);
                 (map, splits)
             })
         };
@@ -205,7 +208,7 @@ mod tests {
                 ..settings
             },
         );
-        let made = budgeted.refine_around(&points);
+        let made = budgeted.refine_around(&store, &points);
         assert!(made > 0 && made < splits, "{made} of {splits} splits");
         assert!(budgeted.memory_bytes() <= budget);
         assert!(budgeted.stats().budget_refusals > 0);

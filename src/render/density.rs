@@ -265,7 +265,7 @@ impl DensityMap {
             return;
         }
         if let Gather::Rays(map) = &mut self.gather {
-            map.refine_around(xs);
+            map.refine_around(&self.store, xs);
         }
     }
 

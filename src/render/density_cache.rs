@@ -60,6 +60,12 @@ impl DensityCache {
             && settings.final_gather == 0
     }
 
+    /// Drops every stale reference [`DensityCache::patch`] left with `lazy`, for renders
+    /// that query the maps by kNN (an answer meeting a stale key is computed twice).
+    pub fn drop_stale(&mut self, store: &PathStore) {
+        self.global.set_lazy_leaf_removals(store, false);
+    }
+
     /// The indirect map (rays of bounce ≥ 1 that are not caustic) and the caustic map.
     #[must_use]
     pub fn maps(&self) -> (&RayMap, &RayMap) {
@@ -73,13 +79,18 @@ impl DensityCache {
 
     /// Takes out the rays `removed` (keys with their old values) and puts in the rays
     /// `added` (keys with their values, as `store` holds them), each into the map whose
-    /// rays it belongs to.
+    /// rays it belongs to. With `lazy` the indirect map leaves removed rays in its leaves
+    /// as stale references for a while ([`crate::raymap::RayMapSettings::lazy_leaf_removals`]):
+    /// for renders that query it by range only (the rest-radius estimate), where filtering
+    /// every leaf a removed ray reaches costs a pass over most of a refined map.
     pub fn patch(
         &mut self,
         store: &PathStore,
         removed: &[(RayKey, StoredRay)],
         added: &[(RayKey, StoredRay)],
+        lazy: bool,
     ) {
+        self.global.set_lazy_leaf_removals(store, lazy);
         for (map, keep) in [
             (&mut self.global, is_global as fn(&StoredRay) -> bool),
             (&mut self.caustic, is_caustic),
