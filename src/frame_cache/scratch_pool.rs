@@ -1,7 +1,7 @@
 //! Query scratch memory kept between frames, one set per worker.
 //!
-//! A range or kNN query's scratch holds a dedupe stamp per ray slot of the store (8 bytes
-//! a slot: 31 MB at 3.85 million rays), allocated on first use. Made afresh for each
+//! A range query's scratch holds a dedupe stamp per ray slot of the store (8 bytes a
+//! slot: 31 MB at 3.85 million rays), allocated on first use. Made afresh for each
 //! parallel job of a frame, it cost the large room at 10⁶ paths about 45 ms of page
 //! faults a frame; taken from this pool and given back, it is allocated once per worker
 //! for the life of the kept frame. Answers never depend on the scratch (a warm kNN start

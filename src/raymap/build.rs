@@ -261,8 +261,10 @@ impl RayMap {
 
     /// What splitting leaf `i` would do, worked out without changing the map (so leaves
     /// can be worked on in parallel); [`RayMap::apply_outcome`] then makes it so. The map
-    /// must hold no deferred removals (their counts would be lost); references to rays
-    /// removed from the store only are kept, and skipped by queries as ever.
+    /// must hold no deferred removals (their counts would be lost). A leaf holding lazy
+    /// stale references (`stale > 0`) drops every key `store` no longer holds; otherwise
+    /// references to rays removed from the store only are kept, and skipped by queries as
+    /// ever.
     pub(crate) fn prepare_leaf_split(
         &self,
         i: u32,

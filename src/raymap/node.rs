@@ -18,8 +18,10 @@ pub(crate) enum NodeKind {
         /// A split was tried and refused (no plane separates the rays); cleared whenever
         /// the references change.
         settled: bool,
-        /// How many of `refs` are known stale: rays removed by a batch patch that left the
-        /// leaf unfiltered (see `patch.rs`). Zero after any split, collapse or filter.
+        /// An upper bound of how many of `refs` are known stale: rays removed by batch
+        /// patches that left the leaf unfiltered (deferred or lazy, see `patch.rs`; the
+        /// removal walk's counts). Zero after any split, collapse or filter that drops
+        /// them.
         stale: u32,
     },
     /// A spatial split: left child is `[min, pos]` on `axis`, right is `[pos, max]`.

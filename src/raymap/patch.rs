@@ -26,6 +26,17 @@
 //! Such leaves are ones no query refined, or that cannot split. A kNN answer holding a
 //! stale key is computed again, which made renders from patched density maps twice as
 //! slow; hence the setting, which the engine turns on for its box-query map only.
+//!
+//! # Lazy leaves
+//! In a finely refined map (the render's indirect map at 10⁶ paths: 49 million
+//! references) a frame's removed rays reach leaves holding most of the references. With
+//! [`super::RayMapSettings::lazy_leaf_removals`] (and without deferral) any leaf keeps its
+//! removed rays as stale references, counted in its `stale` field, until they would reach
+//! 1/[`LAZY_STALE_FRACTION`] of its references; it is then filtered against the store's
+//! live keys ([`PathStore::is_live`]), so no key set is kept and nothing is flushed. A
+//! patch reads about that many references per removed reference it leaves, a split or
+//! collapse drops the stale keys of the leaf, and turning the setting off
+//! ([`RayMap::set_lazy_leaf_removals`]) filters every leaf that holds some.
 
 use std::collections::HashSet;
 
@@ -83,7 +94,8 @@ pub struct PatchStats {
     pub rays_indexed: usize,
     /// Leaves filtered or extended.
     pub leaves_touched: usize,
-    /// References of removed rays left in large leaves for later (see the module docs).
+    /// References of removed rays left in leaves for later: in large leaves of a map that
+    /// defers, or in lazy leaves (see the module docs; the walk's counts, upper bounds).
     pub refs_deferred: usize,
     /// True when this patch filtered every leaf holding deferred references.
     pub flushed: bool,
@@ -245,7 +257,12 @@ impl RayMap {
     /// Turns [`RayMapSettings::lazy_leaf_removals`] on or off. Turning it off filters
     /// every leaf holding stale references against `store`'s live keys, so that later kNN
     /// answers meet none.
+    /// A map that defers large leaves' removals ignores the setting.
     pub fn set_lazy_leaf_removals(&mut self, store: &PathStore, on: bool) {
+        if self.settings.defer_large_leaf_removals {
+            self.settings.lazy_leaf_removals = on;
+            return;
+        }
         if !on && self.settings.lazy_leaf_removals {
             let dropped: usize = self
                 .arena
@@ -395,13 +412,15 @@ impl RayMap {
                         refs.retain(|r| !gone.contains(r.key));
                     }
                 } else if c > 0 || old_stale {
-                    // Filtering drops this leaf's earlier stale references too.
                     if *stale > 0 && !deferred.is_empty() {
+                        // Filtering drops this leaf's earlier deferred references too.
                         refs.retain(|r| !gone.contains(r.key) && !deferred.contains(r.key));
+                        *stale = 0;
                     } else {
+                        // Stale references a lazy patch left (no deferred set names them)
+                        // stay, and so does their count.
                         refs.retain(|r| !gone.contains(r.key));
                     }
-                    *stale = 0;
                 }
                 let dropped = before - refs.len();
                 let mut dirs = (node.dir_min, node.dir_max);
@@ -463,8 +482,9 @@ impl RayMap {
     /// slide's render maps (50,000 nodes, 25,000 leaves, 3.4 M references, 43,000 rays out
     /// with 549,000 leaf visits) the walk took 23–30 ms and spared 4 % of the leaves.
     fn walks_removals(&self, removed: usize, reached_per_ray: Option<f64>) -> bool {
-        let (Some(per_ray), false) = (reached_per_ray, self.settings.defer_large_leaf_removals)
-        else {
+        // Lazy leaves, like deferring ones, filter little after a walk.
+        let defers = self.settings.defer_large_leaf_removals || self.settings.lazy_leaf_removals;
+        let (Some(per_ray), false) = (reached_per_ray, defers) else {
             return removed.saturating_mul(WALK_COST_REFS) < self.ref_total;
         };
         let reached = removed as f64 * per_ray;
@@ -565,6 +585,51 @@ mod tests {
             .collect()
     }
 
+    /// 200 paths of 20 rays `ray(i)`.
+    fn two_hundred_paths() -> PathStore {
+        let mut store = PathStore::default();
+        for p in 0..200 {
+            store.push_path(0, (p * 20..p * 20 + 20).map(ray).collect::<Vec<_>>());
+        }
+        store
+    }
+
+    /// Range, box and kNN answers of `map` (frozen) equal those of a map built afresh over
+    /// `store` with `settings` in the root box `b`, at 20 points across the box.
+    fn assert_answers_as_fresh(map: &RayMap, store: &PathStore, b: Aabb, settings: RayMapSettings) {
+        use crate::raymap::{Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery};
+        let mut fresh = RayMap::build_eager(store, b, settings);
+        let mut scratch = QueryScratch::new();
+        let mut state = KnnState::new();
+        for q in 0..20 {
+            let x = Vec3::new(0.05 * q as f32, 0.5, 0.3 + 0.02 * q as f32);
+            let range = RangeQuery::new(Domain::Sphere { x, r: 0.2 });
+            let (mut a, mut f) = (Vec::new(), Vec::new());
+            map.range_frozen(store, &range, &mut scratch, &mut a);
+            fresh.range(store, &range, &mut scratch, &mut f);
+            let keys = |v: &[crate::raymap::Neighbor]| {
+                let mut k: Vec<_> = v.iter().map(|n| n.key).collect();
+                k.sort_unstable();
+                k
+            };
+            assert_eq!(keys(&a), keys(&f));
+            let aabb = Aabb::new(x - 0.15, x + Vec3::new(0.1, 0.2, 0.05));
+            let (mut a, mut f) = (Vec::new(), Vec::new());
+            map.rays_in_box_frozen(store, aabb, &mut scratch, &mut a);
+            fresh.rays_in_box(store, aabb, &mut scratch, &mut f);
+            a.sort_unstable();
+            f.sort_unstable();
+            assert_eq!(a, f);
+            let knn = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
+            let (mut a, mut f) = (Vec::new(), Vec::new());
+            map.knn_frozen(store, &knn, &mut state, &mut a);
+            fresh.knn(store, &knn, &mut state, &mut f);
+            let d =
+                |v: &[crate::raymap::Neighbor]| v.iter().map(|n| n.distance).collect::<Vec<_>>();
+            assert_eq!(d(&a), d(&f));
+        }
+    }
+
     /// `paths` paths of 30 rays `ray(i)` in the unit box, and an eagerly built map over
     /// them with 4-ray leaves.
     fn fine_map(paths: usize, ray: impl Fn(usize) -> StoredRay) -> (PathStore, RayMap) {
@@ -648,12 +713,8 @@ mod tests {
 
     #[test]
     fn large_leaves_defer_removals_and_answers_stay_exact() {
-        use crate::raymap::{Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery};
         // Leaves far above DEFER_MIN_REFS: removals are deferred, then flushed.
-        let mut store = PathStore::default();
-        for p in 0..200 {
-            store.push_path(0, (p * 20..p * 20 + 20).map(ray).collect::<Vec<_>>());
-        }
+        let mut store = two_hundred_paths();
         let settings = RayMapSettings {
             max_leaf_rays: 600,
             defer_large_leaf_removals: true,
@@ -694,38 +755,7 @@ mod tests {
                 continue;
             }
             map.validate(&store).unwrap();
-            // Every answer equals a fresh map's.
-            let mut fresh = RayMap::build_eager(&store, b, settings);
-            let mut scratch = QueryScratch::new();
-            for q in 0..20 {
-                let x = Vec3::new(0.05 * q as f32, 0.5, 0.3 + 0.02 * q as f32);
-                let range = RangeQuery::new(Domain::Sphere { x, r: 0.2 });
-                let (mut a, mut f) = (Vec::new(), Vec::new());
-                map.range_frozen(&store, &range, &mut scratch, &mut a);
-                fresh.range(&store, &range, &mut scratch, &mut f);
-                let keys = |v: &mut Vec<crate::raymap::Neighbor>| {
-                    let mut k: Vec<_> = v.iter().map(|n| n.key).collect();
-                    k.sort_unstable();
-                    k
-                };
-                assert_eq!(keys(&mut a), keys(&mut f));
-                let aabb = Aabb::new(x - 0.15, x + Vec3::new(0.1, 0.2, 0.05));
-                let (mut a, mut f) = (Vec::new(), Vec::new());
-                map.rays_in_box_frozen(&store, aabb, &mut scratch, &mut a);
-                fresh.rays_in_box(&store, aabb, &mut scratch, &mut f);
-                a.sort_unstable();
-                f.sort_unstable();
-                assert_eq!(a, f);
-                let knn = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
-                let (mut a, mut f) = (Vec::new(), Vec::new());
-                let mut state = KnnState::new();
-                map.knn_frozen(&store, &knn, &mut state, &mut a);
-                fresh.knn(&store, &knn, &mut state, &mut f);
-                let d = |v: &Vec<crate::raymap::Neighbor>| {
-                    v.iter().map(|n| n.distance).collect::<Vec<_>>()
-                };
-                assert_eq!(d(&a), d(&f));
-            }
+            assert_answers_as_fresh(&map, &store, b, settings);
         }
         // A patch that filters every leaf drops the deferred references with the rest.
         let gone = store.truncate_path(7, 15);
@@ -760,11 +790,7 @@ mod tests {
     #[test]
     fn lazy_leaves_keep_a_bounded_share_of_stale_keys_and_answers_stay_exact() {
         use super::LAZY_STALE_FRACTION;
-        use crate::raymap::{Domain, KnnQuery, KnnState, Metric, QueryScratch, RangeQuery};
-        let mut store = PathStore::default();
-        for p in 0..200 {
-            store.push_path(0, (p * 20..p * 20 + 20).map(ray).collect::<Vec<_>>());
-        }
+        let mut store = two_hundred_paths();
         let settings = RayMapSettings {
             max_leaf_rays: 300,
             lazy_leaf_removals: true,
@@ -775,14 +801,15 @@ mod tests {
         assert!(map.leaf_count() > 1, "the test wants several leaves");
         let mut exact = map.clone();
         exact.settings.lazy_leaf_removals = false;
-        let stale_of = |m: &RayMap, store: &PathStore| -> Vec<(usize, usize)> {
+        // Per leaf: (stale keys held, references, the leaf's stale count).
+        let stale_of = |m: &RayMap, store: &PathStore| -> Vec<(usize, usize, usize)> {
             m.arena
                 .nodes
                 .iter()
                 .filter_map(|n| match &n.kind {
-                    super::NodeKind::Leaf { refs, .. } => {
+                    super::NodeKind::Leaf { refs, stale, .. } => {
                         let dead = refs.iter().filter(|r| !store.is_live(r.key)).count();
-                        Some((dead, refs.len()))
+                        Some((dead, refs.len(), *stale as usize))
                     }
                     _ => None,
                 })
@@ -798,9 +825,17 @@ mod tests {
             }
             left_stale += map.patch(&store, &gone, &added).refs_deferred;
             assert_eq!(exact.patch(&store, &gone, &added).refs_deferred, 0);
-            // Every leaf's stale keys stay under 1/16 of its references.
-            for (dead, refs) in stale_of(&map, &store) {
+            // Every leaf's stale keys stay under 1/16 of its references, and its count
+            // covers them (so turning lazy removals off finds them).
+            for (dead, refs, count) in stale_of(&map, &store) {
                 assert!(dead * LAZY_STALE_FRACTION <= refs, "{dead} stale of {refs}");
+                assert!(dead <= count, "{dead} stale keys, counted {count}");
+            }
+            // A removal without the store (no lazy leaves) keeps the earlier counts.
+            if round == 40 {
+                let gone = store.truncate_path(3, 16);
+                map.remove_batch(&gone);
+                exact.remove_batch(&gone);
             }
             // Refining around points drops the stale keys of the leaves it splits.
             if round == 30 {
@@ -817,29 +852,7 @@ mod tests {
                 continue;
             }
             map.validate(&store).unwrap();
-            let mut fresh = RayMap::build_eager(&store, b, settings);
-            let mut scratch = QueryScratch::new();
-            for q in 0..20 {
-                let x = Vec3::new(0.05 * q as f32, 0.5, 0.3 + 0.02 * q as f32);
-                let range = RangeQuery::new(Domain::Sphere { x, r: 0.2 });
-                let (mut a, mut f) = (Vec::new(), Vec::new());
-                map.range_frozen(&store, &range, &mut scratch, &mut a);
-                fresh.range(&store, &range, &mut scratch, &mut f);
-                let mut a: Vec<_> = a.iter().map(|n| n.key).collect();
-                let mut f: Vec<_> = f.iter().map(|n| n.key).collect();
-                a.sort_unstable();
-                f.sort_unstable();
-                assert_eq!(a, f);
-                let knn = KnnQuery::surface(x, Vec3::Y, Metric::Segment, 10);
-                let (mut a, mut f) = (Vec::new(), Vec::new());
-                let mut state = KnnState::new();
-                map.knn_frozen(&store, &knn, &mut state, &mut a);
-                fresh.knn(&store, &knn, &mut state, &mut f);
-                let d = |v: &Vec<crate::raymap::Neighbor>| {
-                    v.iter().map(|n| n.distance).collect::<Vec<_>>()
-                };
-                assert_eq!(d(&a), d(&f));
-            }
+            assert_answers_as_fresh(&map, &store, b, settings);
         }
         assert!(left_stale > 0, "no removal was left stale");
         // Turning lazy removals off drops every stale key.
