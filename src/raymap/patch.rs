@@ -482,9 +482,13 @@ impl RayMap {
     /// slide's render maps (50,000 nodes, 25,000 leaves, 3.4 M references, 43,000 rays out
     /// with 549,000 leaf visits) the walk took 23–30 ms and spared 4 % of the leaves.
     fn walks_removals(&self, removed: usize, reached_per_ray: Option<f64>) -> bool {
-        // Lazy leaves, like deferring ones, filter little after a walk.
-        let defers = self.settings.defer_large_leaf_removals || self.settings.lazy_leaf_removals;
-        let (Some(per_ray), false) = (reached_per_ray, defers) else {
+        // Lazy maps keep the rule of maps that filter at once, which overstates their walk's
+        // cost (a lazy leaf is filtered only now and then) and so picks filtering every
+        // leaf a little early: walking whenever it costs less than filtering all, as a
+        // deferring map does, made the block slide's updates 25–40 ms slower (77–91 ms
+        // against 113–117 ms), its removals reaching nearly every leaf.
+        let (Some(per_ray), false) = (reached_per_ray, self.settings.defer_large_leaf_removals)
+        else {
             return removed.saturating_mul(WALK_COST_REFS) < self.ref_total;
         };
         let reached = removed as f64 * per_ray;
