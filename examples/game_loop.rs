@@ -2,8 +2,10 @@
 //! paths and the ray map up to date incrementally, renders a small image (96 × 96, 2 spp)
 //! from the camera side kept since the last tick (`Estimate::RestRadius`: only the samples
 //! and density terms the move reached are recomputed), and prints the update's and the
-//! render's statistics (one JSON object per tick); at the end the same work is timed as a
-//! full retrace.
+//! render's statistics (one JSON object per tick); at the end it reports the tails of the
+//! ticks' times (p50 / p95 / p99 / max of the update, the render and the whole tick, the
+//! first tick apart: it pays for first refinements) as one JSON object, and the same
+//! work timed as a full retrace.
 //!
 //! ```text
 //! cargo run --release --example game_loop -- [PHOTONS] [TICKS]
@@ -15,6 +17,7 @@
 use std::time::Instant;
 
 use anyhow::Context;
+use raymap::dynamic::FrameTimeTails;
 use raymap::engine::{Engine, EngineSettings, Estimate, RenderOptions};
 use raymap::load::{LoadOptions, load_scene};
 use raymap::math::{Affine3A, Vec3};
@@ -76,7 +79,7 @@ fn main() -> anyhow::Result<()> {
         "first render (from scratch) {:.1} ms",
         first.frame.as_ref().map_or(0.0, |f| f.total_ms)
     );
-    let mut update_ms = 0.0;
+    let (mut updates, mut renders, mut whole) = (Vec::new(), Vec::new(), Vec::new());
     for tick in 1..=ticks {
         // Slide along +x and turn about the block's own vertical axis.
         let turn = Affine3A::from_translation(pivot)
@@ -84,10 +87,15 @@ fn main() -> anyhow::Result<()> {
             * Affine3A::from_translation(-pivot);
         let slide =
             Affine3A::from_translation(Vec3::new(0.04 * (0.5 * tick as f32).sin(), 0.0, 0.0));
+        let t = Instant::now();
         engine.set_transform(block, slide * turn * rest)?;
         let stats = engine.update()?;
-        update_ms += stats.total_ms;
+        let update_ms = t.elapsed().as_secs_f64() * 1e3;
         let render = engine.render(&camera, &options)?.frame;
+        let tick_ms = t.elapsed().as_secs_f64() * 1e3;
+        updates.push(update_ms);
+        renders.push(tick_ms - update_ms);
+        whole.push(tick_ms);
         println!(
             "{}",
             serde_json::json!({ "tick": tick, "stats": stats, "render": render })
@@ -100,9 +108,21 @@ fn main() -> anyhow::Result<()> {
     let store = trace_photons(&fresh, &engine.settings().photons);
     let map = RayMap::new(&store, engine.ray_map().bounds(), engine.settings().ray_map);
     let full_ms = t.elapsed().as_secs_f64() * 1e3;
+    let later = |v: &[f64]| FrameTimeTails::of(v.get(1..).unwrap_or(&[]));
+    println!(
+        "{}",
+        serde_json::json!({
+            "first_tick_ms": { "update": updates.first(), "render": renders.first(), "tick": whole.first() },
+            "later_ticks": { "update": later(&updates), "render": later(&renders), "tick": later(&whole) },
+            "full_retrace_ms": full_ms,
+        })
+    );
     eprintln!(
-        "mean update {:.2} ms per tick; a full retrace and map build takes {full_ms:.1} ms ({} rays, {} references)",
-        update_ms / f64::from(ticks.max(1)),
+        "ticks after the first: update p50 / p99 / max {}; a full retrace and map build takes {full_ms:.1} ms ({} rays, {} references)",
+        later(&updates).map_or("-".into(), |t| format!(
+            "{:.2} / {:.2} / {:.2} ms",
+            t.p50_ms, t.p99_ms, t.max_ms
+        )),
         store.ray_count(),
         map.reference_count()
     );

@@ -356,7 +356,7 @@ fn bad_input_is_one_line_with_its_exit_status_and_writes_nothing() {
 }
 
 #[test]
-fn bench_update_json_has_per_frame_timings_and_medians() {
+fn bench_update_json_has_per_frame_timings_medians_and_tails() {
     let (scene, anim) = (
         root("scenes/cornell-box.gltf"),
         root("animations/cornell-block-slide.json"),
@@ -389,6 +389,14 @@ fn bench_update_json_has_per_frame_timings_and_medians() {
     }
     assert_eq!(report["all_equal"], true);
     let frames = report["frames"].as_array().expect("frames");
+    // The first edit apart, the tails of the later frames' updates: here frame 5 alone.
+    assert_eq!(report["first_edit_ms"], frames[0]["incremental_ms"]);
+    let tails = &report["incremental_tails"];
+    assert_eq!(tails["frames"], 1, "{tails}");
+    for key in ["p50_ms", "p95_ms", "p99_ms", "max_ms"] {
+        assert_eq!(tails[key], frames[1]["incremental_ms"], "{key}: {tails}");
+    }
+    assert_eq!(report["full_tails"]["frames"], 2);
     // Frame 3 initialises; 4 and 5 are timed.
     assert_eq!(frames.len(), 2);
     for (f, n) in frames.iter().zip(4..) {

@@ -8,6 +8,7 @@ use serde_json::json;
 use raymap::baseline::{
     NeighbourSearch, PhotonMapKind, PhotonMapSearch, RayCache, RayCacheSettings, RayMapSearch,
 };
+use raymap::dynamic::FrameTimeTails;
 use raymap::engine::{Engine, EngineSettings};
 use raymap::load::load_scene;
 use raymap::math::{Aabb, Vec3};
@@ -496,6 +497,11 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             "median_affected_fraction": median(&mut column("affected_fraction")),
             "median_search_ms": median(&mut column("search_ms")),
             "median_search_fraction_of_full": median(&mut column("search_fraction_of_full")),
+            // The first update after the engine was built is a frame too, but it pays for
+            // first refinements: reported apart from the tails of the later ones.
+            "first_edit_ms": column("incremental_ms").first(),
+            "incremental_tails": FrameTimeTails::of(column("incremental_ms").get(1..).unwrap_or(&[])),
+            "full_tails": FrameTimeTails::of(&column("full_ms")),
             "all_equal": frames.iter().all(|f| f["store_equal"] == true),
             "frames": frames,
         }))
@@ -526,6 +532,15 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 f["store_equal"]
             );
         }
+        let tail = |k: &str| report["incremental_tails"][k].as_f64().unwrap_or(f64::NAN);
+        outln!(
+            "incremental after the first edit: p50 {:.1} / p95 {:.1} / p99 {:.1} / max {:.1} ms; first edit {:.1} ms",
+            tail("p50_ms"),
+            tail("p95_ms"),
+            tail("p99_ms"),
+            tail("max_ms"),
+            report["first_edit_ms"].as_f64().unwrap_or(f64::NAN)
+        );
         outln!(
             "median full / incremental = {:.2}; median search = {:.1} % of a full retrace",
             report["median_ratio"].as_f64().unwrap_or(f64::NAN),

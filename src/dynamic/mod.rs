@@ -58,7 +58,7 @@ pub mod validate;
 
 pub use changes::{ObjectChange, SceneChanges};
 pub(crate) use search::swept_box;
-pub use stats::{CrossCheck, UpdateStats};
+pub use stats::{CrossCheck, FrameTimeTails, UpdateStats};
 pub(crate) use update::{StoreDelta, UpdateTarget, update};
 
 #[cfg(doc)]

@@ -61,3 +61,82 @@ pub struct CrossCheck {
     /// Of those, rays the swept-box search did not return (0 when the search is sound).
     pub missed_rays: u64,
 }
+
+/// The tail of a run of frame times (milliseconds): nearest-rank percentiles, so each is
+/// a time some frame took. A game feels its worst frame, and a median hides it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct FrameTimeTails {
+    /// Frames summarised.
+    pub frames: usize,
+    /// Median (nearest rank), ms.
+    pub p50_ms: f64,
+    /// 95th percentile, ms.
+    pub p95_ms: f64,
+    /// 99th percentile, ms.
+    pub p99_ms: f64,
+    /// Slowest frame, ms.
+    pub max_ms: f64,
+}
+
+impl FrameTimeTails {
+    /// The tails of `times_ms`, or `None` when it is empty. A NaN time sorts last, so it
+    /// shows as the maximum.
+    #[must_use]
+    pub fn of(times_ms: &[f64]) -> Option<Self> {
+        if times_ms.is_empty() {
+            return None;
+        }
+        let mut sorted = times_ms.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        // Nearest rank: the smallest time with at least p % of the frames at or below it.
+        let rank = |p: f64| {
+            let r = (p / 100.0 * sorted.len() as f64).ceil() as usize;
+            sorted[r.clamp(1, sorted.len()) - 1]
+        };
+        Some(FrameTimeTails {
+            frames: sorted.len(),
+            p50_ms: rank(50.0),
+            p95_ms: rank(95.0),
+            p99_ms: rank(99.0),
+            max_ms: sorted[sorted.len() - 1],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FrameTimeTails;
+
+    proptest::proptest! {
+        /// Each percentile is the smallest time with at least p % of the times at or
+        /// below it (checked by counting), and the maximum is the largest.
+        #[test]
+        fn tails_are_nearest_rank_percentiles(times in proptest::collection::vec(0.0f64..1e4, 1..300)) {
+            let t = FrameTimeTails::of(&times).unwrap();
+            proptest::prop_assert_eq!(t.frames, times.len());
+            for (p, v) in [(50.0, t.p50_ms), (95.0, t.p95_ms), (99.0, t.p99_ms)] {
+                let at_or_below = times.iter().filter(|&&x| x <= v).count() as f64;
+                proptest::prop_assert!(at_or_below >= p / 100.0 * times.len() as f64);
+                proptest::prop_assert!(times.contains(&v));
+                // No smaller time qualifies.
+                for &x in times.iter().filter(|&&x| x < v) {
+                    let n = times.iter().filter(|&&y| y <= x).count() as f64;
+                    proptest::prop_assert!(n < p / 100.0 * times.len() as f64);
+                }
+            }
+            proptest::prop_assert_eq!(t.max_ms, times.iter().copied().fold(f64::MIN, f64::max));
+        }
+    }
+
+    #[test]
+    fn empty_runs_have_no_tails_and_one_frame_is_all_of_them() {
+        assert_eq!(FrameTimeTails::of(&[]), None);
+        let t = FrameTimeTails::of(&[7.0]).unwrap();
+        assert_eq!(
+            (t.p50_ms, t.p95_ms, t.p99_ms, t.max_ms),
+            (7.0, 7.0, 7.0, 7.0)
+        );
+        let t = FrameTimeTails::of(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!((t.p50_ms, t.p95_ms, t.max_ms), (2.0, 4.0, 4.0));
+    }
+}
