@@ -389,6 +389,8 @@ fn bench_update_json_has_per_frame_timings_medians_and_tails() {
     }
     assert_eq!(report["all_equal"], true);
     let frames = report["frames"].as_array().expect("frames");
+    // Frame 3 initialises; 4 and 5 are timed.
+    assert_eq!(frames.len(), 2);
     // The first edit apart, the tails of the later frames' updates: here frame 5 alone.
     assert_eq!(report["first_edit_ms"], frames[0]["incremental_ms"]);
     let tails = &report["incremental_tails"];
@@ -397,8 +399,6 @@ fn bench_update_json_has_per_frame_timings_medians_and_tails() {
         assert_eq!(tails[key], frames[1]["incremental_ms"], "{key}: {tails}");
     }
     assert_eq!(report["full_tails"]["frames"], 2);
-    // Frame 3 initialises; 4 and 5 are timed.
-    assert_eq!(frames.len(), 2);
     for (f, n) in frames.iter().zip(4..) {
         assert_eq!(f["frame"], n);
         for key in [

@@ -532,14 +532,22 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 f["store_equal"]
             );
         }
-        let tail = |k: &str| report["incremental_tails"][k].as_f64().unwrap_or(f64::NAN);
+        let tails = &report["incremental_tails"];
+        let tail = |k: &str| tails[k].as_f64().unwrap_or(f64::NAN);
         outln!(
-            "incremental after the first edit: p50 {:.1} / p95 {:.1} / p99 {:.1} / max {:.1} ms; first edit {:.1} ms",
-            tail("p50_ms"),
-            tail("p95_ms"),
-            tail("p99_ms"),
-            tail("max_ms"),
-            report["first_edit_ms"].as_f64().unwrap_or(f64::NAN)
+            "first edit {:.1} ms; after it: {}",
+            report["first_edit_ms"].as_f64().unwrap_or(f64::NAN),
+            if tails.is_null() {
+                "no frames".to_string()
+            } else {
+                format!(
+                    "p50 {:.1} / p95 {:.1} / p99 {:.1} / max {:.1} ms",
+                    tail("p50_ms"),
+                    tail("p95_ms"),
+                    tail("p99_ms"),
+                    tail("max_ms")
+                )
+            }
         );
         outln!(
             "median full / incremental = {:.2}; median search = {:.1} % of a full retrace",

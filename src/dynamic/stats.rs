@@ -79,8 +79,8 @@ pub struct FrameTimeTails {
 }
 
 impl FrameTimeTails {
-    /// The tails of `times_ms`, or `None` when it is empty. A NaN time sorts last, so it
-    /// shows as the maximum.
+    /// The tails of `times_ms`, or `None` when it is empty. Times are ordered by
+    /// [`f64::total_cmp`]: a (positive) NaN sorts last and shows as the maximum.
     #[must_use]
     pub fn of(times_ms: &[f64]) -> Option<Self> {
         if times_ms.is_empty() {

@@ -485,8 +485,9 @@ impl RayMap {
         // Lazy maps keep the rule of maps that filter at once, which overstates their walk's
         // cost (a lazy leaf is filtered only now and then) and so picks filtering every
         // leaf a little early: walking whenever it costs less than filtering all, as a
-        // deferring map does, made the block slide's updates 25–40 ms slower (77–91 ms
-        // against 113–117 ms), its removals reaching nearly every leaf.
+        // deferring map does, made the block slide's updates slower (medians of two
+        // paired runs: 117 and 113 ms against 77 and 91 ms), its removals reaching
+        // nearly every leaf.
         let (Some(per_ray), false) = (reached_per_ray, self.settings.defer_large_leaf_removals)
         else {
             return removed.saturating_mul(WALK_COST_REFS) < self.ref_total;
