@@ -15,3 +15,21 @@ slotmap::new_key_type! {
     /// Stable handle of a stored ray; stale once the ray is removed.
     pub struct RayKey;
 }
+
+impl RayKey {
+    /// The key's slot index: the low half of its bits, where slotmap 1.1 keeps it (checked
+    /// by a test in `raymap/scratch.rs`). Indexes dense per-slot arrays.
+    #[inline]
+    #[must_use]
+    pub(crate) fn slot(self) -> usize {
+        (slotmap::Key::data(&self).as_ffi() & 0xffff_ffff) as usize
+    }
+
+    /// The key's slot version: the high half of its bits (odd, so never 0, for a key a
+    /// slotmap handed out).
+    #[inline]
+    #[must_use]
+    pub(crate) fn version(self) -> u32 {
+        (slotmap::Key::data(&self).as_ffi() >> 32) as u32
+    }
+}

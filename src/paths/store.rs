@@ -1,4 +1,4 @@
-use slotmap::{Key, SlotMap};
+use slotmap::SlotMap;
 
 use crate::math::prefetch;
 use crate::paths::{RayKey, StoredRay};
@@ -80,20 +80,18 @@ impl PathStore {
     #[inline]
     #[must_use]
     pub fn is_live(&self, key: RayKey) -> bool {
-        let bits = key.data().as_ffi();
         self.live
-            .get((bits & 0xffff_ffff) as usize)
-            .is_some_and(|&v| v == (bits >> 32) as u32)
+            .get(key.slot())
+            .is_some_and(|&v| v == key.version())
     }
 
     /// Records `key` as the live key of its slot.
     fn mark_live(live: &mut Vec<u32>, key: RayKey) {
-        let bits = key.data().as_ffi();
-        let slot = (bits & 0xffff_ffff) as usize;
+        let slot = key.slot();
         if slot >= live.len() {
             live.resize(slot + 1, 0);
         }
-        live[slot] = (bits >> 32) as u32;
+        live[slot] = key.version();
     }
 
     /// Starts loading the slot of the live ray `key` into the cache (a hint for callers
@@ -162,7 +160,7 @@ impl PathStore {
         let path = &mut self.paths[i as usize];
         for k in path.rays.drain(from.min(path.rays.len())..) {
             if let Some(r) = self.rays.remove(k) {
-                self.live[(k.data().as_ffi() & 0xffff_ffff) as usize] = 0;
+                self.live[k.slot()] = 0;
                 self.removals += 1;
                 out.push((k, r));
             }

@@ -114,8 +114,9 @@ pub struct RayMapSettings {
     /// they would reach 1/[`LAZY_STALE_FRACTION`] of its references, when the leaf is
     /// filtered against the store's live keys (default false; ignored with
     /// `defer_large_leaf_removals`). A patch then reads about that many references per
-    /// removed reference (one per leaf a removed ray reaches), where filtering at once reads every reference of every leaf a removed
-    /// ray reaches (in a refined map most of the map). Range queries skip stale keys with
+    /// removed reference (one per leaf a removed ray reaches), where filtering at once
+    /// reads every reference of every leaf a removed ray reaches (in a refined map most of
+    /// the map). Range queries skip stale keys with
     /// the store lookup they make anyway, but a kNN answer holding one is computed again:
     /// this suits maps that answer range queries (the rest-radius estimate's indirect
     /// map); [`RayMap::set_lazy_leaf_removals`] turns it off and drops the stale keys.

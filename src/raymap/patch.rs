@@ -41,7 +41,6 @@
 use std::collections::HashSet;
 
 use rayon::prelude::*;
-use slotmap::Key;
 
 use super::geometry::Seg;
 use super::leaf_ray::LeafRay;
@@ -124,12 +123,12 @@ impl RemovedSet {
     }
 
     fn insert(&mut self, k: RayKey) {
-        let s = slot(k);
+        let s = k.slot();
         if s >= self.versions.len() {
             self.versions.resize((s + 1).next_power_of_two(), 0);
             self.bits.resize(self.versions.len().div_ceil(64), 0);
         }
-        let v = version(k);
+        let v = k.version();
         let held = &mut self.versions[s];
         if *held == v || (*held != 0 && self.others.contains(&k)) {
             return;
@@ -156,25 +155,13 @@ impl RemovedSet {
 
     #[inline]
     fn contains(&self, k: RayKey) -> bool {
-        let s = slot(k);
+        let s = k.slot();
         self.bits
             .get(s / 64)
             .is_some_and(|w| w & (1 << (s % 64)) != 0)
-            && (self.versions[s] == version(k)
+            && (self.versions[s] == k.version()
                 || (!self.others.is_empty() && self.others.contains(&k)))
     }
-}
-
-/// The slot index of a key (the low half of its bits).
-#[inline]
-fn slot(k: RayKey) -> usize {
-    (k.data().as_ffi() & 0xffff_ffff) as usize
-}
-
-/// The slot version of a key (the high half of its bits; never 0).
-#[inline]
-fn version(k: RayKey) -> u32 {
-    (k.data().as_ffi() >> 32) as u32
 }
 
 impl RayMap {
@@ -256,8 +243,7 @@ impl RayMap {
 
     /// Turns [`RayMapSettings::lazy_leaf_removals`] on or off. Turning it off filters
     /// every leaf holding stale references against `store`'s live keys, so that later kNN
-    /// answers meet none.
-    /// A map that defers large leaves' removals ignores the setting.
+    /// answers meet none. A map that defers large leaves' removals ignores the setting.
     pub fn set_lazy_leaf_removals(&mut self, store: &PathStore, on: bool) {
         if self.settings.defer_large_leaf_removals {
             self.settings.lazy_leaf_removals = on;

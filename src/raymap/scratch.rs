@@ -1,8 +1,6 @@
 //! Reusable per-query state of range queries: the dedupe stamps of rays met in several
 //! leaves, the traversal stack and the per-query counters.
 
-use slotmap::Key;
-
 use crate::paths::RayKey;
 
 /// Counters of the last query made with a [`QueryScratch`] or [`super::KnnState`].
@@ -82,10 +80,9 @@ impl QueryScratch {
     /// The stamp slot of `key` and the tag (query stamp, key version) stored there.
     #[inline]
     fn slot_tag(&self, key: RayKey) -> (usize, u64) {
-        let ffi = key.data().as_ffi();
         (
-            (ffi & 0xffff_ffff) as usize,
-            (u64::from(self.stamp) << 32) | (ffi >> 32),
+            key.slot(),
+            (u64::from(self.stamp) << 32) | u64::from(key.version()),
         )
     }
 }
