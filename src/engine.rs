@@ -319,13 +319,17 @@ impl Engine {
         // large leaves.
         let map_settings = RayMapSettings {
             defer_large_leaf_removals: true,
+            reserve_leaf_growth: true,
             ..settings.ray_map
         };
-        let map = RayMap::new(
+        let mut map = RayMap::new(
             &store,
             RayMap::root_box_for(prepared.scene.bounds(), ext),
             map_settings,
         );
+        // Split its largest leaves now, so that the first edits' box queries do not
+        // (docs/benchmarks.md: a first edit's chain of splits from a 10⁶-path root).
+        map.refine_for_box_queries(&store);
         let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
             .map(ObjectId)
             .collect();

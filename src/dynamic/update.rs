@@ -46,14 +46,19 @@ fn root_box_holding(map: &RayMap, scene: Aabb) -> Option<Aabb> {
     (!holds).then(|| RayMap::root_box_for(scene.union(root), map.settings().extension))
 }
 
-/// Starts `map` afresh over `store` (one lazy root leaf over `root`). Freeing the old map,
+/// Starts `map` afresh over `store` (a lazy root leaf over `root`, its largest leaves split
+/// as `Engine::new` splits them: [`RayMap::refine_for_box_queries`]). Freeing the old map,
 /// and `garbage` (the old store after a full retrace: 100,000s of allocations, 2–7 ms on
 /// the Cornell box), overlaps the new root's build.
 fn restart_map(map: &mut RayMap, store: &PathStore, root: Aabb, garbage: impl Send) {
     let settings = *map.settings();
     let old = std::mem::replace(map, RayMap::new(&PathStore::default(), root, settings));
     let (fresh, ()) = rayon::join(
-        || RayMap::new(store, root, settings),
+        || {
+            let mut map = RayMap::new(store, root, settings);
+            map.refine_for_box_queries(store);
+            map
+        },
         move || drop((old, garbage)),
     );
     *map = fresh;
@@ -273,8 +278,8 @@ pub fn update(
     stats.rays_added = reshot.added.len() as u64;
     stats.retrace_ms = ms(t);
 
-    // Patch the ray map; or start it afresh (one lazy root leaf, refined again by later
-    // queries) when the edit replaced most of the rays (see REBUILD_NUMERATOR), or when
+    // Patch the ray map; or start it afresh (a lazy root leaf, its largest leaves split
+    // ahead, refined again by later queries) when the edit replaced most of the rays (see REBUILD_NUMERATOR), or when
     // the scene grew out of its root box (rays outside it are not indexed).
     let t = Instant::now();
     let grown = root_box_holding(map, prepared.scene.bounds());

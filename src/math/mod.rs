@@ -4,12 +4,14 @@
 
 mod aabb;
 mod frame;
+mod huge_pages;
 mod prefetch;
 mod ray;
 
 pub use aabb::Aabb;
 pub use frame::Frame;
 pub use glam::{Affine3A, Mat3, Mat4, Quat, Vec2, Vec3, Vec3A, Vec4};
+pub use huge_pages::reserve_exact_huge;
 pub use prefetch::prefetch;
 pub use ray::Ray;
 

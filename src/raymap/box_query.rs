@@ -41,6 +41,18 @@ use rayon::prelude::*;
 /// animations' updates came out the same within the noise.
 const BOX_SPLIT_FACTOR: usize = 1024;
 
+/// [`RayMap::refine_for_box_queries`] splits leaves holding more than this many times
+/// [`super::RayMapSettings::max_leaf_rays`] references (2^20 at the default). A box
+/// query's first splits from an unrefined root are a chain of copies of millions of
+/// references: in the large room at 10⁶ paths (3.85 million rays), nine splits took the
+/// first edit's search 0.6–1.8 s against 1–2 ms later. Splitting ahead to 2^20 takes nine
+/// splits at `Engine::new` (about 1 s, the map growing from 3.85 to 8.4 million
+/// references) and leaves the first edit six splits (70 ms). Splitting ahead to 65,536
+/// ([`BOX_SPLIT_FACTOR`], where box queries stop splitting) took 643 splits, 2.8 s and
+/// 33.6 million references: long rays are copied into every leaf they cross. At 10⁵
+/// paths no root is that large, and nothing is split ahead.
+const AHEAD_SPLIT_FACTOR: usize = 16 * BOX_SPLIT_FACTOR;
+
 /// References a box query samples, evenly spaced, from a leaf it may split.
 const SPLIT_SAMPLE: usize = 256;
 
@@ -239,6 +251,14 @@ fn box_search<A: Access>(
 }
 
 impl RayMap {
+    /// Splits every leaf holding more than [`AHEAD_SPLIT_FACTOR`] leaves' worth of
+    /// references, level by level in parallel: refinement ahead of the box queries, so
+    /// that the first edit does not split its way down from the root. Returns the splits
+    /// made.
+    pub fn refine_for_box_queries(&mut self, store: &PathStore) -> usize {
+        self.refine_larger_than(store, AHEAD_SPLIT_FACTOR * self.settings.max_leaf_rays)
+    }
+
     /// Keys of every ray whose indexed segment meets the closed box `aabb` (metres) into
     /// `out` (cleared; unordered). Splits the leaves the query reaches as needed, except
     /// inside the box. Parts of

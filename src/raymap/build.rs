@@ -50,7 +50,7 @@ use super::leaf_ray::LeafRay;
 use super::node::{Node, NodeKind, dir_bounds, split_box};
 use super::scratch::QueryStats;
 use super::walk::clip_slab;
-use crate::math::{Aabb, Vec3};
+use crate::math::{Aabb, Vec3, reserve_exact_huge};
 use crate::paths::PathStore;
 
 /// How a traversal enters nodes: [`Lazy`] refines and stamps, [`Frozen`] only reads.
@@ -444,12 +444,20 @@ impl RayMap {
         let bounds = node.bounds;
         let mut left: Vec<LeafRay> = Vec::new();
         let mut right: Vec<LeafRay> = Vec::new();
+        // Room for the references a child gets, and for growth when the map keeps it.
+        let room = |n: usize| {
+            if self.settings.reserve_leaf_growth {
+                n + n / super::LEAF_GROWTH_FRACTION
+            } else {
+                n
+            }
+        };
         let boxes = match plan {
             Plan::Spatial {
                 axis, pos, nl, nr, ..
             } => {
-                left.reserve_exact(nl);
-                right.reserve_exact(nr);
+                reserve_exact_huge(&mut left, room(nl));
+                reserve_exact_huge(&mut right, room(nr));
                 debug_assert_eq!(scratch.sides.len(), refs.len());
                 for (r, &side) in refs.iter().zip(&scratch.sides) {
                     if !keep(r) {
@@ -465,6 +473,9 @@ impl RayMap {
                 split_box(&bounds, axis, pos)
             }
             Plan::Directional { axis } => {
+                let nl = refs.iter().filter(|r| r.seg.d[axis] < 0.0).count();
+                reserve_exact_huge(&mut left, room(nl));
+                reserve_exact_huge(&mut right, room(refs.len() - nl));
                 for r in refs.iter().filter(|r| keep(r)) {
                     if r.seg.d[axis] < 0.0 {
                         left.push(*r);

@@ -121,11 +121,22 @@ pub struct RayMapSettings {
     /// this suits maps that answer range queries (the rest-radius estimate's indirect
     /// map); [`RayMap::set_lazy_leaf_removals`] turns it off and drops the stale keys.
     pub lazy_leaf_removals: bool,
+    /// Give the children of a spatial split room for 1/[`LEAF_GROWTH_FRACTION`] more
+    /// references than they get (default false), so that the first patches adding rays to
+    /// them write in place. Without it every leaf a patch adds to is moved to a larger
+    /// allocation: in a map refined for a 10⁶-path frame, the first patch moved most of
+    /// its references (gigabytes, into fresh pages). For maps kept and patched between
+    /// frames; a map built for one render would only hold the room unused.
+    pub reserve_leaf_growth: bool,
 }
 
 /// See [`RayMapSettings::lazy_leaf_removals`]: stale references a leaf may hold, as a
 /// fraction of its references (1/16).
 pub const LAZY_STALE_FRACTION: usize = 16;
+
+/// How much a leaf grows when a patch fills it, and the room a split leaves with
+/// [`RayMapSettings::reserve_leaf_growth`]: 1/8 of its references.
+pub const LEAF_GROWTH_FRACTION: usize = 8;
 
 impl RayMapSettings {
     /// The defaults: 64 rays per leaf, depth 30, extent 1e-3, children of at most 7/8 of
@@ -144,6 +155,7 @@ impl RayMapSettings {
         candidate_set: CandidateSet::Heap,
         defer_large_leaf_removals: false,
         lazy_leaf_removals: false,
+        reserve_leaf_growth: false,
     };
 }
 
@@ -247,7 +259,8 @@ impl RayMap {
             built_at_removals: store.removals(),
         };
         // Reference every indexed ray from the root leaf.
-        let mut refs = Vec::with_capacity(store.ray_count());
+        let mut refs = Vec::new();
+        crate::math::reserve_exact_huge(&mut refs, store.ray_count());
         let mut dirs = Vec::with_capacity(store.ray_count());
         for (key, ray) in store.rays().filter(|(_, r)| keep(r)) {
             if let Some(seg) = map.seg(ray) {

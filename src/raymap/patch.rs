@@ -410,15 +410,16 @@ impl RayMap {
                 }
                 let dropped = before - refs.len();
                 let mut dirs = (node.dir_min, node.dir_max);
-                // Grown by an eighth, not doubled: leaves are built to their exact size,
-                // so the first patch reaching a refined map's leaves would otherwise copy
-                // most of its references into twice the memory (in the large room at
-                // 10⁶ paths, 1.6 GB into 3.2 GB, a second of page faults at the first
-                // edit). An eighth covers what later patches add before lazy leaves
-                // are filtered (1/16 stale).
+                // Grown by an eighth, not doubled: a full leaf's copy is paid once
+                // either way, and doubling the leaves a refined map's first patch reaches
+                // had copied 1.6 GB into 3.2 GB (the large room at 10⁶ paths). An
+                // eighth covers what later patches add before lazy leaves are filtered
+                // (1/16 stale); maps kept between frames leave that room at each split
+                // (`reserve_leaf_growth`), so their first patch moves nothing.
                 let extra = b as usize - a as usize;
                 if refs.capacity() - refs.len() < extra {
-                    refs.reserve_exact(extra.max(refs.len() / 8).max(8));
+                    let grow = extra.max(refs.len() / super::LEAF_GROWTH_FRACTION).max(8);
+                    crate::math::reserve_exact_huge(refs, grow);
                 }
                 for &j in &order[a as usize..b as usize] {
                     let r = new_refs[j as usize];
@@ -785,6 +786,8 @@ mod tests {
         let settings = RayMapSettings {
             max_leaf_rays: 300,
             lazy_leaf_removals: true,
+            // As the density maps an engine keeps: split leaves leave room to grow.
+            reserve_leaf_growth: true,
             ..RayMapSettings::default()
         };
         let b = Aabb::new(Vec3::ZERO, Vec3::ONE);

@@ -6,12 +6,15 @@
 //! read-only, and then made in frontier order, so the tree does not depend on the thread
 //! count. Queries then find most of the refinement they need done, and split lazily only
 //! what is left (leaves next to the points). Answers never depend on the tree's shape (kNN
-//! ties are broken by ray, not by traversal order), so neither do images.
+//! ties are broken by ray, not by traversal order), so neither do images. The same level
+//! by level splitting refines a map's largest leaves ahead of box queries
+//! ([`RayMap::refine_larger_than`]).
 
 use rayon::prelude::*;
 
 use super::RayMap;
 use super::build::{SplitOutcome, SplitScratch};
+use super::node::NodeKind;
 use crate::math::Vec3;
 use crate::paths::PathStore;
 
@@ -74,6 +77,49 @@ impl RayMap {
                     })
                 })
                 .collect();
+        }
+        splits
+    }
+
+    /// Splits, level by level and each level in parallel, every leaf holding more than
+    /// `max_refs` references while the split rules and the memory budget allow (as
+    /// [`RayMap::refine_around`] does for leaves holding points). Does nothing with deferred
+    /// removals pending. Returns the number of splits made.
+    pub fn refine_larger_than(&mut self, store: &PathStore, max_refs: usize) -> usize {
+        if !self.deferred.is_empty() {
+            return 0;
+        }
+        let large = |map: &RayMap, i: u32| match &map.arena.nodes[i as usize].kind {
+            NodeKind::Leaf { refs, .. } => refs.len() > max_refs,
+            _ => false,
+        };
+        if !large(self, 0) {
+            return 0;
+        }
+        self.begin_epoch();
+        let mut splits = 0;
+        let mut frontier: Vec<u32> = vec![0];
+        while !frontier.is_empty() {
+            let map = &*self;
+            let outcomes: Vec<SplitOutcome> = frontier
+                .par_iter()
+                .map_init(SplitScratch::default, |scratch, &i| {
+                    map.prepare_leaf_split(i, scratch, store)
+                })
+                .collect();
+            let mut old_lists = Vec::new();
+            let mut next = Vec::new();
+            for (&i, outcome) in frontier.iter().zip(outcomes) {
+                if let Some(refs) = self.apply_outcome(i, outcome) {
+                    splits += 1;
+                    old_lists.push(refs);
+                    if let Some(c) = self.arena.nodes[i as usize].children() {
+                        next.extend([c, c + 1].into_iter().filter(|&c| large(self, c)));
+                    }
+                }
+            }
+            old_lists.into_par_iter().for_each(drop);
+            frontier = next;
         }
         splits
     }
@@ -220,5 +266,64 @@ mod tests {
             assert_eq!(a, b);
             assert!(budgeted.memory_bytes() <= budget);
         }
+    }
+
+    #[test]
+    fn refining_large_leaves_bounds_every_leaf_and_keeps_box_answers() {
+        let store = store(6000);
+        let root = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let settings = RayMapSettings {
+            max_leaf_rays: 16,
+            reserve_leaf_growth: true,
+            ..RayMapSettings::default()
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut map = RayMap::new(&store, root, settings);
+                let splits = map.refine_larger_than(&store, 500);
+                (map, splits)
+            })
+        };
+        let (mut map, splits) = run(2);
+        map.validate(&store).unwrap();
+        assert!(splits >= 8, "{splits} splits");
+        let (one, one_splits) = run(1);
+        assert_eq!(one_splits, splits);
+        assert_eq!(one.reference_count(), map.reference_count());
+        // Every leaf is small enough, or no split separates it; split children have room
+        // to grow.
+        let mut roomy = 0;
+        for (i, n) in map.arena.nodes.iter().enumerate() {
+            if let NodeKind::Leaf { refs, settled, .. } = &n.kind {
+                assert!(refs.len() <= 500 || *settled, "leaf {i}: {}", refs.len());
+                if i > 0 && refs.len() >= 8 {
+                    assert!(refs.capacity() >= refs.len() + refs.len() / 8, "leaf {i}");
+                    roomy += 1;
+                }
+            }
+        }
+        assert!(roomy > 8);
+        // Box answers equal a scan of every ray (an unsplit map's one leaf, read frozen).
+        let scan = RayMap::new(&store, root, settings);
+        let mut rng = CounterRng::new(Domain::Misc, 9, 0, 0);
+        let mut scratch = crate::raymap::QueryScratch::default();
+        let (mut got, mut want) = (Vec::new(), Vec::new());
+        for _ in 0..60 {
+            let c = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let h = Vec3::splat(0.02 + 0.2 * rng.next_f32());
+            let b = Aabb::new(c - h, c + h);
+            map.rays_in_box(&store, b, &mut scratch, &mut got);
+            got.sort_unstable();
+            scan.rays_in_box_frozen(&store, b, &mut scratch, &mut want);
+            want.sort_unstable();
+            assert!(!want.is_empty());
+            assert_eq!(got, want);
+        }
+        // Nothing to do below the bound.
+        assert_eq!(map.refine_larger_than(&store, 500), 0);
     }
 }

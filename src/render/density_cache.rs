@@ -16,7 +16,7 @@ use std::time::Instant;
 use super::density::{DensityMap, DensityMaps, DensityStats, Gather, is_caustic, is_global};
 use crate::math::Aabb;
 use crate::paths::{PathStore, RayKey, StoredRay};
-use crate::raymap::RayMap;
+use crate::raymap::{RayMap, RayMapSettings};
 use crate::render::{DensitySettings, DensitySource, Neighbourhood, RenderSettings};
 use crate::scene::Camera;
 use crate::shading::PreparedScene;
@@ -35,7 +35,11 @@ impl DensityCache {
     #[must_use]
     pub fn new(store: &PathStore, scene_bounds: Aabb, extension: f32) -> Self {
         let root = RayMap::root_box_for(scene_bounds, extension);
-        let settings = DensityMap::map_settings(extension);
+        // Kept and patched between frames: leaves keep room to grow in.
+        let settings = RayMapSettings {
+            reserve_leaf_growth: true,
+            ..DensityMap::map_settings(extension)
+        };
         DensityCache {
             global: RayMap::new_filtered(store, root, settings, is_global),
             caustic: RayMap::new_filtered(store, root, settings, is_caustic),
