@@ -382,6 +382,8 @@ fn bench_update_json_has_per_frame_timings_medians_and_tails() {
         "median_full_ms",
         "median_affected_fraction",
         "median_search_fraction_of_full",
+        "median_suffix_ms",
+        "median_incremental_over_suffix",
         "init_ms",
         "photons",
     ] {
@@ -409,12 +411,16 @@ fn bench_update_json_has_per_frame_timings_medians_and_tails() {
             "search_ms",
             "search_fraction_of_full",
             "affected_fraction",
+            "suffix_ms",
+            "incremental_over_suffix",
         ] {
             assert!(f[key].as_f64().is_some_and(|v| v >= 0.0), "{key}: {f}");
         }
         assert_eq!(f["total_paths"], 2000);
         let affected = f["affected_paths"].as_u64().unwrap();
         assert!(affected > 0 && affected < 2000, "{f}");
+        // The suffixes timed alone are the update's: every path the slide cut lost a ray.
+        assert_eq!(f["suffix_paths"], affected, "{f}");
         assert_eq!(f["store_equal"], true);
     }
     // One frame has nothing to compare against.

@@ -21,6 +21,7 @@ use raymap::shading::PreparedScene;
 use super::frames::{Timeline, frames_arg, pose_engine};
 use super::options::{ExtensionArg, Integrator, SharedOptions};
 use super::progress;
+use super::suffix_time::{PathKeys, cut_suffixes, time_suffixes};
 use super::usage::usage_bail;
 
 /// `raymap bench …`: measurements printed as JSON.
@@ -414,6 +415,8 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
         let mut frames = Vec::new();
         for frame in first + 1..timeline.frames.end {
             let posed = timeline.pose(&rest, frame);
+            // Which rays the update replaces is read off the keys afterwards.
+            let keys_before = PathKeys::of(engine.store());
             // Incremental: hand the edits to the engine and update.
             let t = Instant::now();
             pose_engine(&mut engine, &posed)?;
@@ -438,6 +441,10 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             let map_build_ms = ms(t);
             let full_ms = prepare_ms + trace_ms + map_build_ms;
             let equal = engine.store().first_difference(&store).is_none();
+            // The update's cut suffixes traced alone, in the same scene.
+            let cuts = cut_suffixes(&keys_before, engine.store(), st.retraced_all);
+            drop(keys_before);
+            let suffix_ms = time_suffixes(&prepared, &settings.photons, engine.store(), &cuts);
             drop((map, store, prepared));
             let total = engine.store().path_count() as u64;
             frames.push(json!({
@@ -446,6 +453,9 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 "incremental_ms": incremental_ms,
                 "full_ms": full_ms,
                 "ratio_full_over_incremental": full_ms / incremental_ms,
+                "suffix_ms": suffix_ms,
+                "suffix_paths": cuts.len(),
+                "incremental_over_suffix": incremental_ms / suffix_ms,
                 "prepare_ms": prepare_ms,
                 "trace_ms": trace_ms,
                 "map_build_ms": map_build_ms,
@@ -494,6 +504,8 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             "median_ratio": median(&mut column("ratio_full_over_incremental")),
             "median_incremental_ms": median(&mut column("incremental_ms")),
             "median_full_ms": median(&mut column("full_ms")),
+            "median_suffix_ms": median(&mut column("suffix_ms")),
+            "median_incremental_over_suffix": median(&mut column("incremental_over_suffix")),
             "median_affected_fraction": median(&mut column("affected_fraction")),
             "median_search_ms": median(&mut column("search_ms")),
             "median_search_fraction_of_full": median(&mut column("search_fraction_of_full")),
@@ -518,15 +530,19 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             report["first_frame"],
             report["init_ms"].as_f64().unwrap_or(f64::NAN)
         );
-        outln!("frame  incremental_ms  full_ms  ratio  affected  search_ms  equal");
+        outln!(
+            "frame  incremental_ms  full_ms  ratio  suffix_ms  incr/suffix  affected  search_ms  equal"
+        );
         for f in report["frames"].as_array().into_iter().flatten() {
             let num = |k: &str| f[k].as_f64().unwrap_or(f64::NAN);
             outln!(
-                "{:>5}  {:>14.1}  {:>7.1}  {:>5.2}  {:>7.1}%  {:>9.1}  {}",
+                "{:>5}  {:>14.1}  {:>7.1}  {:>5.2}  {:>9.1}  {:>11.2}  {:>7.1}%  {:>9.1}  {}",
                 f["frame"],
                 num("incremental_ms"),
                 num("full_ms"),
                 num("ratio_full_over_incremental"),
+                num("suffix_ms"),
+                num("incremental_over_suffix"),
                 100.0 * num("affected_fraction"),
                 num("search_ms"),
                 f["store_equal"]
@@ -550,8 +566,11 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             }
         );
         outln!(
-            "median full / incremental = {:.2}; median search = {:.1} % of a full retrace",
+            "median full / incremental = {:.2}; median incremental / suffixes alone = {:.2}; median search = {:.1} % of a full retrace",
             report["median_ratio"].as_f64().unwrap_or(f64::NAN),
+            report["median_incremental_over_suffix"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
             100.0
                 * report["median_search_fraction_of_full"]
                     .as_f64()

@@ -12,6 +12,7 @@ mod load_args;
 mod options;
 mod progress;
 mod render;
+mod suffix_time;
 mod usage;
 
 pub use console::StdoutError;
