@@ -789,6 +789,10 @@ impl Engine {
     /// samples and density terms the updates since reached ([`crate::frame_cache`]); its
     /// image equals, bit for bit, a render of the same scene from scratch.
     ///
+    /// Renders may run at once (from several threads, or nested in parallel jobs): one of
+    /// them uses and keeps the maps and the frame, the others build their own and keep
+    /// nothing, with the same images; none waits for another.
+    ///
     /// # Errors
     /// When edits are pending (call [`Engine::update`] first), the image settings are
     /// invalid, or [`Estimate::RestRadius`] is asked without the rest rays or with
@@ -811,8 +815,12 @@ impl Engine {
         if options.estimate == Estimate::RestRadius {
             return self.render_incremental(camera, options, &density);
         }
-        if DensityCache::serves(&density) {
-            let mut slot = self.density.lock().unwrap_or_else(PoisonError::into_inner);
+        // Another render holding the kept maps (possibly on this thread: a render inside a
+        // parallel job can be entered again by work stealing) would block this one, or
+        // deadlock it: this one builds its own maps instead, with the same image.
+        if DensityCache::serves(&density)
+            && let Some(mut slot) = self.kept_density()
+        {
             let mut cache = self.take_density_cache(&mut slot, density.extension);
             cache.drop_stale(&self.store);
             let mut maps = DensityMaps::from_cache(
@@ -845,6 +853,17 @@ impl Engine {
             density: Some(maps.stats().clone()),
             frame: None,
         })
+    }
+
+    /// The slot of the kept density maps, or `None` while another render holds it. Every
+    /// other lock of a render (the kept frame, the pending changes) is taken only while
+    /// holding this one, so renders never wait for each other.
+    fn kept_density(&self) -> Option<std::sync::MutexGuard<'_, Option<DensityCache>>> {
+        match self.density.try_lock() {
+            Ok(guard) => Some(guard),
+            Err(std::sync::TryLockError::Poisoned(e)) => Some(e.into_inner()),
+            Err(std::sync::TryLockError::WouldBlock) => None,
+        }
     }
 
     /// The kept density maps if they fit the current scene, else new ones.
@@ -886,7 +905,29 @@ impl Engine {
         let quantum = Quantum::for_path_power(
             f64::from(self.prepared.lights.total_power().average()) / paths,
         );
-        let mut slot = self.density.lock().unwrap_or_else(PoisonError::into_inner);
+        // While another render holds the kept maps and frame (see `render`), this one
+        // renders from scratch with maps of its own and keeps nothing: the same image.
+        let Some(mut slot) = self.kept_density() else {
+            let bounds = self.prepared.scene.bounds();
+            let mut maps = DensityCache::new(&self.store, bounds, density.extension);
+            let root = maps.maps().0.bounds();
+            let inputs = FrameInputs {
+                scene: &self.prepared,
+                camera,
+                settings: &options.image,
+                rule,
+                store: &self.store,
+                maps: &mut maps,
+                rest,
+                quantum,
+            };
+            let (_, image, stats) = FrameCache::render_new(inputs, root);
+            return Ok(Rendered {
+                image,
+                density: None,
+                frame: Some(stats),
+            });
+        };
         let mut maps = self.take_density_cache(&mut slot, density.extension);
         let mut frame = self.frame.lock().unwrap_or_else(PoisonError::into_inner);
         let root = maps.maps().0.bounds();
@@ -921,5 +962,73 @@ impl Engine {
             density: None,
             frame: Some(stats),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::load::{LoadOptions, load_scene};
+    use crate::math::Vec3;
+    use crate::photon::PhotonSettings;
+    use crate::raymap::Metric;
+    use crate::render::RenderSettings;
+
+    /// A render that finds the kept maps taken (by a render in progress) renders with its
+    /// own instead of waiting, and gets the image the holder would.
+    #[test]
+    fn a_render_beside_another_neither_waits_nor_differs() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell-box.gltf");
+        let scene = load_scene(&path, &LoadOptions::default()).unwrap();
+        let mut settings = EngineSettings {
+            photons: PhotonSettings {
+                photons: 3000,
+                seed: 5,
+                ..PhotonSettings::default()
+            },
+            keep_rest_rays: true,
+            ..EngineSettings::default()
+        };
+        settings.ray_map.extension = 0.01;
+        let mut engine = Engine::new(scene, settings).unwrap();
+        let camera = engine.scene().cameras[0].clone();
+        for estimate in [Estimate::RestRadius, Estimate::Knn] {
+            let options = RenderOptions {
+                image: RenderSettings {
+                    width: 20,
+                    height: 20,
+                    spp: 2,
+                    ..Default::default()
+                },
+                source: DensitySource::RayMap(Metric::TangentPlane),
+                neighbourhood: Neighbourhood::nearest(10),
+                final_gather: 0,
+                radius_extension: false,
+                estimate,
+            };
+            engine.render(&camera, &options).unwrap();
+            let i = engine.object_index("short_block").unwrap();
+            let moved = Affine3A::from_translation(Vec3::new(0.03, 0.0, 0.0))
+                * engine.scene().instances[i].world_from_object;
+            engine.set_transform("short_block", moved).unwrap();
+            engine.update().unwrap();
+            let beside = {
+                let _held = engine.density.lock().unwrap();
+                engine.render(&camera, &options).unwrap()
+            };
+            let kept = engine.render(&camera, &options).unwrap();
+            assert_eq!(
+                beside.image.first_difference(&kept.image),
+                None,
+                "{estimate:?}"
+            );
+            if estimate == Estimate::RestRadius {
+                assert!(beside.frame.as_ref().unwrap().from_scratch);
+                assert!(
+                    !kept.frame.as_ref().unwrap().from_scratch,
+                    "the kept frame is used"
+                );
+            }
+        }
     }
 }
