@@ -4,8 +4,10 @@
 //! cargo run --release --example make_scenes -- scenes/
 //! ```
 //!
-//! Writes `cornell-box.gltf`, `cornell-glass.gltf` (buffers embedded as base64 data URIs)
-//! and `large-room.glb` (binary glTF) into the given directory (default `scenes/`).
+//! Writes `cornell-box.gltf`, `cornell-glass.gltf`, `cornell-shelves.gltf`,
+//! `cornell-plates.gltf`, `furnished-room.gltf`, `open-hall.gltf` (buffers embedded as
+//! base64 data URIs) and `large-room.glb` (binary glTF) into the given directory (default
+//! `scenes/`).
 //! Output is deterministic: the same bytes on every run. Every file is written to a
 //! temporary file first and then renamed into place.
 //!
@@ -228,6 +230,19 @@ fn torus(major: f64, minor: f64, nu: u32, nv: u32) -> Geometry {
             let (a, b, c, d) = (idx(i, j), idx(i, j + 1), idx(i + 1, j + 1), idx(i + 1, j));
             g.indices.extend_from_slice(&[a, b, c, a, c, d]);
         }
+    }
+    g
+}
+
+/// The axis-aligned box [`min`, `max`] with flat faces, counter-clockwise seen from outside:
+/// the unit cube moved and scaled in object space, for a mesh whose node pivot is not the
+/// box centre (a door turning about its hinge).
+fn cuboid(min: DVec3, max: DVec3) -> Geometry {
+    let mut g = cube();
+    let (size, centre) = (max - min, (min + max) * 0.5);
+    for p in &mut g.positions {
+        let q = DVec3::from_array(p.map(f64::from)) * size + centre;
+        *p = q.as_vec3().to_array();
     }
     g
 }
@@ -1312,6 +1327,332 @@ fn large_room() -> Built {
     }
 }
 
+/// Axis-aligned rectangles, corners in cyclic order: in the plane x = `x`, y = `y` or z = `z`.
+fn x_rect(x: f64, (y0, y1): (f64, f64), (z0, z1): (f64, f64)) -> [DVec3; 4] {
+    let v = DVec3::new;
+    [v(x, y0, z0), v(x, y0, z1), v(x, y1, z1), v(x, y1, z0)]
+}
+
+fn y_rect(y: f64, (x0, x1): (f64, f64), (z0, z1): (f64, f64)) -> [DVec3; 4] {
+    let v = DVec3::new;
+    [v(x0, y, z0), v(x1, y, z0), v(x1, y, z1), v(x0, y, z1)]
+}
+
+fn z_rect(z: f64, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> [DVec3; 4] {
+    let v = DVec3::new;
+    [v(x0, y0, z), v(x1, y0, z), v(x1, y1, z), v(x0, y1, z)]
+}
+
+/// A mesh and its root node, named the same, per entry: planar quads in world coordinates
+/// (corners, the normal their front faces point to), one material.
+type QuadPart<'a> = (&'a str, Vec<([DVec3; 4], DVec3)>, usize);
+
+fn quad_parts(doc: &mut Doc, roots: &mut Vec<usize>, parts: Vec<QuadPart>) {
+    for (name, quads, material) in parts {
+        let mut g = Geometry::default();
+        for (corners, normal) in quads {
+            g.push_quad(corners, normal);
+        }
+        let prim = doc.push_geometry(name, &g, IndexType::Smallest, 0.999);
+        let mesh = doc.mesh(name, &[(prim, material)]);
+        roots.push(doc.node(json!({ "name": name, "mesh": mesh })));
+    }
+}
+
+/// A group node `name` placed by `trs`, with one child `<name>_<part>` per box: the unit
+/// cube mesh `mesh` at `centre`, scaled to `size`, in the group's frame.
+fn box_group(
+    doc: &mut Doc,
+    name: &str,
+    trs: Trs,
+    mesh: usize,
+    boxes: Vec<(String, [f64; 3], [f64; 3])>,
+) -> usize {
+    let mut n = json!({ "name": name });
+    trs.write(&mut n);
+    let group = doc.node(n);
+    for (part, centre, size) in boxes {
+        let child = doc.mesh_node(
+            &format!("{name}_{part}"),
+            mesh,
+            Trs::at(centre).scale3(size),
+        );
+        doc.add_child(group, child);
+    }
+    group
+}
+
+/// Four legs `leg_0` … `leg_3` of `size`, centred at (±`dx`, `size`.y / 2, ±`dz`).
+fn legs(dx: f64, dz: f64, size: [f64; 3]) -> Vec<(String, [f64; 3], [f64; 3])> {
+    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .enumerate()
+        .map(|(k, (sx, sz))| (format!("leg_{k}"), [sx * dx, size[1] / 2.0, sz * dz], size))
+        .collect()
+}
+
+fn furnished_room() -> Built {
+    let mut doc = Doc::default();
+    let mut roots = Vec::new();
+
+    // Room: x ∈ [−2.5, 2.5], y ∈ [0, 2.7], z ∈ [−4, 0], closed on every side. The back
+    // wall has a doorway, x ∈ [1, 1.92], y ∈ [0, 2.02], into a closed corridor behind it
+    // (x ∈ [0.6, 2.3], y ∈ [0, 2.3], z ∈ [−5.5, −4]; open only towards the doorway, where
+    // the back wall closes it), so every light path stays inside.
+    const X: f64 = 2.5;
+    const H: f64 = 2.7;
+    const ZB: f64 = -4.0;
+    const ZF: f64 = 0.0;
+    const DOORWAY_X: (f64, f64) = (1.0, 1.92);
+    const DOORWAY_H: f64 = 2.02;
+    const CORRIDOR_X: (f64, f64) = (0.6, 2.3);
+    const CORRIDOR_H: f64 = 2.3;
+    const CORRIDOR_Z: f64 = -5.5;
+
+    let floor = doc.material(diffuse("floor_wood", [0.55, 0.40, 0.28]));
+    let white = doc.material(diffuse("wall_white", [0.80, 0.80, 0.76]));
+    let sage = doc.material(diffuse("wall_sage", [0.52, 0.62, 0.50]));
+    let corridor = doc.material(diffuse("corridor_grey", [0.60, 0.60, 0.60]));
+    let light = doc.material(emissive("ceiling_light", [1.0, 0.92, 0.8], 12.0));
+    let door_wood = doc.material(diffuse("door_wood", [0.45, 0.28, 0.16]));
+    let table_wood = doc.material(diffuse("table_wood", [0.50, 0.32, 0.18]));
+    let chair_wood = doc.material(diffuse("chair_wood", [0.65, 0.48, 0.30]));
+    let shelf_white = doc.material(diffuse("shelf_white", [0.85, 0.85, 0.82]));
+    let sofa_fabric = doc.material(diffuse("sofa_fabric", [0.22, 0.32, 0.60]));
+
+    let (dx0, dx1) = DOORWAY_X;
+    let (cz, cx) = ((CORRIDOR_Z, ZB), CORRIDOR_X);
+    quad_parts(
+        &mut doc,
+        &mut roots,
+        vec![
+            (
+                "floor",
+                vec![(y_rect(0.0, (-X, X), (ZB, ZF)), DVec3::Y)],
+                floor,
+            ),
+            (
+                "ceiling",
+                vec![(y_rect(H, (-X, X), (ZB, ZF)), DVec3::NEG_Y)],
+                white,
+            ),
+            (
+                "front_wall",
+                vec![(z_rect(ZF, (-X, X), (0.0, H)), DVec3::NEG_Z)],
+                white,
+            ),
+            // Three pieces around the doorway.
+            (
+                "back_wall",
+                vec![
+                    (z_rect(ZB, (-X, dx0), (0.0, H)), DVec3::Z),
+                    (z_rect(ZB, (dx1, X), (0.0, H)), DVec3::Z),
+                    (z_rect(ZB, (dx0, dx1), (DOORWAY_H, H)), DVec3::Z),
+                ],
+                white,
+            ),
+            (
+                "left_wall",
+                vec![(x_rect(-X, (0.0, H), (ZB, ZF)), DVec3::X)],
+                sage,
+            ),
+            (
+                "right_wall",
+                vec![(x_rect(X, (0.0, H), (ZB, ZF)), DVec3::NEG_X)],
+                white,
+            ),
+            // Floor, ceiling, end and sides, facing inwards.
+            (
+                "corridor",
+                vec![
+                    (y_rect(0.0, cx, cz), DVec3::Y),
+                    (y_rect(CORRIDOR_H, cx, cz), DVec3::NEG_Y),
+                    (z_rect(CORRIDOR_Z, cx, (0.0, CORRIDOR_H)), DVec3::Z),
+                    (x_rect(cx.0, (0.0, CORRIDOR_H), cz), DVec3::X),
+                    (x_rect(cx.1, (0.0, CORRIDOR_H), cz), DVec3::NEG_X),
+                ],
+                corridor,
+            ),
+            // 1.2 m × 0.8 m panel 1 cm below the ceiling, emitting downwards.
+            (
+                "ceiling_light",
+                vec![(y_rect(H - 0.01, (-0.6, 0.6), (-2.4, -1.6)), DVec3::NEG_Y)],
+                light,
+            ),
+        ],
+    );
+
+    // The door: 0.9 × 2.0 × 0.04 m, modelled about its hinge (the node's translation) on
+    // the room side of the doorway's right jamb, 1 cm clear of the jambs and the floor. It
+    // spans x ∈ [−0.9, 0] and z ∈ [−0.04, 0] in its own frame, so a positive turn about Y
+    // swings it into the room.
+    let door_box = cuboid(DVec3::new(-0.9, 0.0, -0.04), DVec3::new(0.0, 2.0, 0.0));
+    let door_prim = doc.push_geometry("door", &door_box, IndexType::Smallest, 0.99);
+    let door_mesh = doc.mesh("door", &[(door_prim, door_wood)]);
+    roots.push(doc.mesh_node("door", door_mesh, Trs::at([dx1 - 0.01, 0.01, ZB + 0.02])));
+
+    // Furniture: boxes, instances of one unit cube scaled by their nodes, one mesh per
+    // material, grouped per piece.
+    let unit = doc.push_geometry("cube", &cube(), IndexType::Smallest, 0.99);
+    let table_mesh = doc.mesh("table", &[(unit, table_wood)]);
+    let chair_mesh = doc.mesh("chair", &[(unit, chair_wood)]);
+    let shelf_mesh = doc.mesh("shelf", &[(unit, shelf_white)]);
+    let sofa_mesh = doc.mesh("sofa", &[(unit, sofa_fabric)]);
+
+    // Table: 1.4 × 0.8 m top, 0.75 m high.
+    let mut table = vec![("top".to_owned(), [0.0, 0.73, 0.0], [1.4, 0.04, 0.8])];
+    table.extend(legs(0.63, 0.33, [0.06, 0.71, 0.06]));
+    roots.push(box_group(
+        &mut doc,
+        "table",
+        Trs::at([-0.3, 0.0, -2.2]),
+        table_mesh,
+        table,
+    ));
+
+    // Chairs: 0.42 m seat 0.45 m high, back at the seat's −Z edge (the sitter faces +Z).
+    let chairs: [(&str, [f64; 3], f64); 4] = [
+        ("chair_0", [-0.75, 0.0, -1.55], PI),
+        ("chair_1", [0.2, 0.0, -1.45], PI - 0.35),
+        ("chair_2", [-0.3, 0.0, -2.85], 0.0),
+        ("chair_3", [-1.3, 0.0, -2.2], PI / 2.0),
+    ];
+    for (name, at, yaw) in chairs {
+        let mut parts = vec![
+            ("seat".to_owned(), [0.0, 0.43, 0.0], [0.42, 0.04, 0.42]),
+            ("back".to_owned(), [0.0, 0.70, -0.19], [0.42, 0.5, 0.04]),
+        ];
+        parts.extend(legs(0.18, 0.18, [0.04, 0.41, 0.04]));
+        let trs = Trs::at(at).rot(DQuat::from_rotation_y(yaw));
+        roots.push(box_group(&mut doc, name, trs, chair_mesh, parts));
+    }
+
+    // Tall shelf against the left wall, facing into the room: 1.0 m wide, 2.0 m high,
+    // 0.38 m deep (front +Z in its own frame, turned to face +X), five boards.
+    let mut shelf = vec![
+        ("side_0".to_owned(), [-0.49, 1.0, 0.0], [0.02, 2.0, 0.38]),
+        ("side_1".to_owned(), [0.49, 1.0, 0.0], [0.02, 2.0, 0.38]),
+        ("back".to_owned(), [0.0, 1.0, -0.18], [0.96, 2.0, 0.02]),
+    ];
+    for (k, y) in [0.06, 0.52, 0.98, 1.44, 1.99].into_iter().enumerate() {
+        shelf.push((format!("board_{k}"), [0.0, y, 0.01], [0.96, 0.02, 0.36]));
+    }
+    let shelf_trs = Trs::at([-X + 0.195, 0.0, -3.3]).rot(DQuat::from_rotation_y(PI / 2.0));
+    roots.push(box_group(&mut doc, "shelf", shelf_trs, shelf_mesh, shelf));
+
+    // Sofa against the right wall, facing into the room: 2.0 m long, 0.9 m deep; seat,
+    // back and two arms.
+    let sofa = vec![
+        ("seat".to_owned(), [0.0, 0.21, 0.1], [1.6, 0.42, 0.7]),
+        ("back".to_owned(), [0.0, 0.425, -0.35], [1.6, 0.85, 0.2]),
+        ("arm_0".to_owned(), [-0.9, 0.31, 0.0], [0.2, 0.62, 0.9]),
+        ("arm_1".to_owned(), [0.9, 0.31, 0.0], [0.2, 0.62, 0.9]),
+    ];
+    let sofa_trs = Trs::at([X - 0.455, 0.0, -1.5]).rot(DQuat::from_rotation_y(-PI / 2.0));
+    roots.push(box_group(&mut doc, "sofa", sofa_trs, sofa_mesh, sofa));
+
+    // Camera near the front wall, looking into the room, pitched down a little: it sees
+    // the whole back wall with the door, the table and chairs, the shelf and the sofa.
+    let cam_trs = Trs::at([0.0, 1.55, -0.15]).rot(DQuat::from_rotation_x(-0.15));
+    roots.push(doc.camera("camera", 1.0, 1.5, cam_trs));
+
+    Built {
+        doc,
+        name: "furnished_room",
+        roots,
+        extensions: vec!["KHR_materials_emissive_strength"],
+    }
+}
+
+fn open_hall() -> Built {
+    let mut doc = Doc::default();
+    let mut roots = Vec::new();
+
+    // Hall: x ∈ [−15, 15], y ∈ [0, 8], z ∈ [−20, 0], closed on every side.
+    const X: f64 = 15.0;
+    const H: f64 = 8.0;
+    const ZB: f64 = -20.0;
+    const ZF: f64 = 0.0;
+
+    let floor = doc.material(diffuse("floor_concrete", [0.50, 0.50, 0.48]));
+    let wall = doc.material(diffuse("wall_white", [0.75, 0.74, 0.70]));
+    let ceiling = doc.material(diffuse("ceiling_white", [0.80, 0.80, 0.80]));
+    let pillar_mat = doc.material(diffuse("pillar_grey", [0.60, 0.58, 0.55]));
+    let crate_mat = doc.material(diffuse("crate_wood", [0.62, 0.42, 0.22]));
+    let light = doc.material(emissive("ceiling_light", [1.0, 0.95, 0.85], 15.0));
+
+    let mut parts: Vec<QuadPart> = vec![
+        (
+            "floor",
+            vec![(y_rect(0.0, (-X, X), (ZB, ZF)), DVec3::Y)],
+            floor,
+        ),
+        (
+            "ceiling",
+            vec![(y_rect(H, (-X, X), (ZB, ZF)), DVec3::NEG_Y)],
+            ceiling,
+        ),
+        (
+            "wall_west",
+            vec![(x_rect(-X, (0.0, H), (ZB, ZF)), DVec3::X)],
+            wall,
+        ),
+        (
+            "wall_east",
+            vec![(x_rect(X, (0.0, H), (ZB, ZF)), DVec3::NEG_X)],
+            wall,
+        ),
+        (
+            "wall_north",
+            vec![(z_rect(ZB, (-X, X), (0.0, H)), DVec3::Z)],
+            wall,
+        ),
+        (
+            "wall_south",
+            vec![(z_rect(ZF, (-X, X), (0.0, H)), DVec3::NEG_Z)],
+            wall,
+        ),
+    ];
+    // Three 2 m × 3 m panels 1 cm below the ceiling along the hall's middle, emitting
+    // downwards.
+    let names = ["ceiling_light_0", "ceiling_light_1", "ceiling_light_2"];
+    for (name, x) in names.into_iter().zip([-9.0, 0.0, 9.0]) {
+        let panel = y_rect(H - 0.01, (x - 1.0, x + 1.0), (-11.5, -8.5));
+        parts.push((name, vec![(panel, DVec3::NEG_Y)], light));
+    }
+    quad_parts(&mut doc, &mut roots, parts);
+
+    // A 4 × 2 grid of 0.6 m square pillars from floor to ceiling, and the crate: one unit
+    // cube vertex set, scaled by the nodes.
+    let unit = doc.push_geometry("cube", &cube(), IndexType::Smallest, 0.99);
+    let pillar_mesh = doc.mesh("pillar", &[(unit, pillar_mat)]);
+    let crate_mesh = doc.mesh("crate", &[(unit, crate_mat)]);
+    for (i, x) in [-7.5, -2.5, 2.5, 7.5].into_iter().enumerate() {
+        for (j, z) in [-6.5, -13.5].into_iter().enumerate() {
+            roots.push(doc.mesh_node(
+                &format!("pillar_{i}_{j}"),
+                pillar_mesh,
+                Trs::at([x, H / 2.0, z]).scale3([0.6, H, 0.6]),
+            ));
+        }
+    }
+    // A 0.3 m crate on the floor, meant to be animated.
+    roots.push(doc.mesh_node("crate", crate_mesh, Trs::at([-9.0, 0.15, -13.0]).scale(0.3)));
+
+    // Camera at the west end, looking along +X across the hall (turned −90° about Y),
+    // pitched down a little.
+    let cam_rot = DQuat::from_rotation_y(-PI / 2.0) * DQuat::from_rotation_x(-0.08);
+    let cam_trs = Trs::at([-14.5, 1.7, -10.0]).rot(cam_rot);
+    roots.push(doc.camera("camera", 0.9, 1.5, cam_trs));
+
+    Built {
+        doc,
+        name: "open_hall",
+        roots,
+        extensions: vec!["KHR_materials_emissive_strength"],
+    }
+}
+
 fn main() {
     let dir = PathBuf::from(
         std::env::args()
@@ -1329,12 +1670,14 @@ type SceneSpec = (&'static str, fn() -> Built, bool);
 
 fn run(dir: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let scenes: [SceneSpec; 5] = [
+    let scenes: [SceneSpec; 7] = [
         ("cornell-box.gltf", cornell_box, false),
         ("cornell-glass.gltf", cornell_glass, false),
         ("cornell-shelves.gltf", cornell_shelves, false),
         ("cornell-plates.gltf", cornell_plates, false),
         ("large-room.glb", large_room, true),
+        ("furnished-room.gltf", furnished_room, false),
+        ("open-hall.gltf", open_hall, false),
     ];
     for (file, build, binary) in scenes {
         let built = build();
