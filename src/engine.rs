@@ -176,6 +176,22 @@ pub enum Estimate {
     RestRadius,
 }
 
+/// Bytes an engine's photon-path side holds ([`Engine::memory`]); the kept render state
+/// (density maps, camera side) is not counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EngineMemory {
+    /// The path store: ray slots, live versions, path lists ([`PathStore::heap_bytes`]).
+    pub store_bytes: usize,
+    /// The ray map the updates' box queries search: nodes and leaf references as its
+    /// budget charges them ([`RayMap::memory_bytes`]).
+    pub ray_map_bytes: usize,
+    /// The box queries' scratch ([`crate::raymap::QueryScratch::heap_bytes`]).
+    pub scratch_bytes: usize,
+    /// The rest pose's indirect rays and their map, if kept (shared with engines made by
+    /// [`Engine::with_rest`]).
+    pub rest_bytes: usize,
+}
+
 /// An image from [`Engine::render`] with what the render did.
 #[derive(Clone, Debug)]
 pub struct Rendered {
@@ -394,6 +410,17 @@ impl Engine {
     #[must_use]
     pub fn ray_map(&self) -> &RayMap {
         &self.map
+    }
+
+    /// Bytes held by the engine's photon-path side (see [`EngineMemory`]).
+    #[must_use]
+    pub fn memory(&self) -> EngineMemory {
+        EngineMemory {
+            store_bytes: self.store.heap_bytes(),
+            ray_map_bytes: self.map.memory_bytes(),
+            scratch_bytes: self.scratch.heap_bytes(),
+            rest_bytes: self.rest.as_ref().map_or(0, RestRadius::heap_bytes),
+        }
     }
 
     /// The store and the ray map, the map mutable for lazily refining (`&mut`) queries.

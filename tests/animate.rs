@@ -390,6 +390,18 @@ fn bench_update_json_has_per_frame_timings_medians_and_tails() {
         assert!(report[key].is_number(), "{key}: {report}");
     }
     assert_eq!(report["all_equal"], true);
+    // The engine's bytes after the last frame: a store slot is at least a ray.
+    let memory = &report["memory"];
+    assert!(memory["stored_rays"].as_u64().unwrap() > 2000, "{memory}");
+    assert!(
+        memory["store_bytes_per_ray"].as_f64().unwrap() >= 40.0,
+        "{memory}"
+    );
+    assert!(
+        memory["ray_map_bytes_per_ray"].as_f64().unwrap() > 0.0,
+        "{memory}"
+    );
+    assert!(memory["scratch_bytes"].is_u64(), "{memory}");
     let frames = report["frames"].as_array().expect("frames");
     // Frame 3 initialises; 4 and 5 are timed.
     assert_eq!(frames.len(), 2);

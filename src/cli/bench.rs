@@ -20,6 +20,7 @@ use raymap::shading::PreparedScene;
 
 use super::frames::{Timeline, frames_arg, pose_engine};
 use super::options::{ExtensionArg, Integrator, SharedOptions};
+use super::peak_memory::peak_resident_bytes;
 use super::progress;
 use super::suffix_time::{PathKeys, cut_suffixes, time_suffixes};
 use super::usage::usage_bail;
@@ -491,6 +492,20 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 .map(|f| f[key].as_f64().unwrap_or(f64::NAN))
                 .collect()
         };
+        // What the engine holds after the last frame, per stored ray.
+        let memory = engine.memory();
+        let rays = engine.store().ray_count().max(1) as f64;
+        let memory = json!({
+            "stored_rays": engine.store().ray_count(),
+            "store_bytes": memory.store_bytes,
+            "ray_map_bytes": memory.ray_map_bytes,
+            "ray_map_references": engine.ray_map().reference_count(),
+            "scratch_bytes": memory.scratch_bytes,
+            "store_bytes_per_ray": memory.store_bytes as f64 / rays,
+            "ray_map_bytes_per_ray": memory.ray_map_bytes as f64 / rays,
+            "scratch_bytes_per_ray": memory.scratch_bytes as f64 / rays,
+            "peak_resident_bytes": peak_resident_bytes(),
+        });
         Ok(json!({
             "scene": a.scene_file,
             "animation": timeline.animation.name(),
@@ -515,6 +530,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             "incremental_tails": FrameTimeTails::of(column("incremental_ms").get(1..).unwrap_or(&[])),
             "full_tails": FrameTimeTails::of(&column("full_ms")),
             "all_equal": frames.iter().all(|f| f["store_equal"] == true),
+            "memory": memory,
             "frames": frames,
         }))
     })??;
@@ -575,6 +591,21 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 * report["median_search_fraction_of_full"]
                     .as_f64()
                     .unwrap_or(f64::NAN)
+        );
+        let m = &report["memory"];
+        let per_ray = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+        outln!(
+            "{} stored rays; bytes per ray: store {:.1}, ray map {:.1}, scratch {:.1}; peak resident {}",
+            m["stored_rays"],
+            per_ray("store_bytes_per_ray"),
+            per_ray("ray_map_bytes_per_ray"),
+            per_ray("scratch_bytes_per_ray"),
+            m["peak_resident_bytes"]
+                .as_u64()
+                .map_or("not reported".to_string(), |b| format!(
+                    "{:.0} MiB",
+                    b as f64 / 1048576.0
+                ))
         );
     }
     Ok(())

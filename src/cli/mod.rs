@@ -10,6 +10,7 @@ mod frames;
 mod info;
 mod load_args;
 mod options;
+mod peak_memory;
 mod progress;
 mod render;
 mod suffix_time;

@@ -52,6 +52,13 @@ impl RestRadius {
         })))
     }
 
+    /// Heap bytes of the rest rays and their map (shared by every engine holding them).
+    #[must_use]
+    pub fn heap_bytes(&self) -> usize {
+        let rest = self.lock();
+        rest.store.heap_bytes() + rest.map.memory_bytes()
+    }
+
     /// The extension the rest map indexes its rays with, metres.
     #[must_use]
     pub fn extension(&self) -> f32 {

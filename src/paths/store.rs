@@ -298,6 +298,26 @@ impl PathStore {
         None
     }
 
+    /// Heap bytes the store holds: its ray slots (a ray and the slot's version, free slots
+    /// included), the live versions, and the path list with the keys of paths too long to
+    /// hold theirs inline.
+    #[must_use]
+    pub fn heap_bytes(&self) -> usize {
+        // A slotmap slot is the value (or a free-list link) and a 4-byte version, aligned.
+        let slot = (std::mem::size_of::<StoredRay>() + 4)
+            .next_multiple_of(std::mem::align_of::<StoredRay>().max(4));
+        let spilled: usize = self
+            .paths
+            .iter()
+            .filter(|p| p.rays.spilled())
+            .map(|p| p.rays.capacity() * std::mem::size_of::<RayKey>())
+            .sum();
+        self.rays.capacity() * slot
+            + self.live.capacity() * 4
+            + self.paths.capacity() * std::mem::size_of::<PhotonPath>()
+            + spilled
+    }
+
     /// Approximate heap bytes per stored ray (slot + key in its path list).
     #[must_use]
     pub fn bytes_per_ray() -> usize {

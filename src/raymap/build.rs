@@ -45,6 +45,8 @@
 //! split separates. Splitting by direction first (octants at the top) examined fewer
 //! references but scored more rays and visited more nodes: slower.
 
+use rayon::prelude::*;
+
 use super::RayMap;
 use super::leaf_ray::LeafRay;
 use super::node::{Node, NodeKind, dir_bounds, split_box};
@@ -129,6 +131,13 @@ impl Access for Lazy<'_> {
         }
     }
 }
+
+/// A leaf of at least this many references is split with its passes over them in
+/// parallel (clipping, midpoints, sides, the children's copies and direction bounds), so
+/// the few huge splits at the top of a large map (millions of references each, one at a
+/// time) use every core. Every pass computes what the sequential one does, in the same
+/// order, so the tree does not depend on the thread count.
+const PARALLEL_SPLIT_REFS: usize = 1 << 15;
 
 /// What a leaf turns into.
 #[derive(Clone, Copy, Debug)]
@@ -368,23 +377,34 @@ impl RayMap {
             clipped,
             sides,
         } = scratch;
-        clipped.clear();
-        clipped.extend(segs.iter().map(|r| r.seg.clip(&pb)));
+        let parallel = n >= PARALLEL_SPLIT_REFS;
+        if parallel {
+            segs.par_iter()
+                .map(|r| r.seg.clip(&pb))
+                .collect_into_vec(clipped);
+        } else {
+            clipped.clear();
+            clipped.extend(segs.iter().map(|r| r.seg.clip(&pb)));
+        }
         for axis in axes {
             let (lo, hi) = (b.min[axis], b.max[axis]);
             if hi <= lo {
                 continue;
             }
             // Median of the midpoints of the parts inside the leaf.
-            vals.clear();
-            vals.extend(
-                segs.iter()
-                    .zip(clipped.iter())
-                    .map(|(LeafRay { seg: s, .. }, c)| {
-                        let (ta, tb) = c.unwrap_or((s.t0, s.t1));
-                        s.o[axis] + s.d[axis] * (0.5 * (ta + tb))
-                    }),
-            );
+            let midpoint = |(LeafRay { seg: s, .. }, c): (&LeafRay, &Option<(f32, f32)>)| {
+                let (ta, tb) = c.unwrap_or((s.t0, s.t1));
+                s.o[axis] + s.d[axis] * (0.5 * (ta + tb))
+            };
+            if parallel {
+                segs.par_iter()
+                    .zip(clipped.par_iter())
+                    .map(midpoint)
+                    .collect_into_vec(vals);
+            } else {
+                vals.clear();
+                vals.extend(segs.iter().zip(clipped.iter()).map(midpoint));
+            }
             let (_, med, _) = vals.select_nth_unstable_by(n / 2, f32::total_cmp);
             let mut pos = *med;
             if !(pos > lo && pos < hi) {
@@ -397,21 +417,32 @@ impl RayMap {
             // reference (at most `max_child_fraction`, and always fewer than all).
             let (l_lo, l_hi) = (lo - self.pad, pos + self.pad);
             let (r_lo, r_hi) = (pos - self.pad, hi + self.pad);
-            sides.clear();
-            let mut nl = 0;
-            let mut nr = 0;
-            for (LeafRay { seg: s, .. }, c) in segs.iter().zip(clipped.iter()) {
-                let side = c.map_or(0u8, |(ta, tb)| {
+            let side_of = |(LeafRay { seg: s, .. }, c): (&LeafRay, &Option<(f32, f32)>)| {
+                c.map_or(0u8, |(ta, tb)| {
                     let (o, d) = (s.o[axis], s.d[axis]);
                     let inv = 1.0 / d;
                     let l = clip_slab(o, d, inv, l_lo, l_hi, ta, tb).is_some();
                     let r = clip_slab(o, d, inv, r_lo, r_hi, ta, tb).is_some();
                     u8::from(l) | (u8::from(r) << 1)
-                });
-                nl += usize::from(side & 1);
-                nr += usize::from(side >> 1);
-                sides.push(side);
-            }
+                })
+            };
+            let count = |(l, r): (usize, usize), &side: &u8| {
+                (l + usize::from(side & 1), r + usize::from(side >> 1))
+            };
+            let (nl, nr) = if parallel {
+                segs.par_iter()
+                    .zip(clipped.par_iter())
+                    .map(side_of)
+                    .collect_into_vec(sides);
+                sides
+                    .par_iter()
+                    .fold(|| (0, 0), count)
+                    .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+            } else {
+                sides.clear();
+                sides.extend(segs.iter().zip(clipped.iter()).map(side_of));
+                sides.iter().fold((0, 0), count)
+            };
             let larger = nl.max(nr);
             if larger < n && larger as f64 <= f64::from(self.settings.max_child_fraction) * n as f64
             {
@@ -459,15 +490,27 @@ impl RayMap {
                 reserve_exact_huge(&mut left, room(nl));
                 reserve_exact_huge(&mut right, room(nr));
                 debug_assert_eq!(scratch.sides.len(), refs.len());
-                for (r, &side) in refs.iter().zip(&scratch.sides) {
-                    if !keep(r) {
-                        continue;
-                    }
-                    if side & 1 != 0 {
-                        left.push(*r);
-                    }
-                    if side & 2 != 0 {
-                        right.push(*r);
+                if refs.len() >= PARALLEL_SPLIT_REFS {
+                    // Each child in reference order, as the loop below makes it.
+                    let child = |bit: u8| {
+                        refs.par_iter()
+                            .zip(scratch.sides.par_iter())
+                            .filter(move |&(r, &side)| side & bit != 0 && keep(r))
+                            .map(|(r, _)| *r)
+                    };
+                    left.par_extend(child(1));
+                    right.par_extend(child(2));
+                } else {
+                    for (r, &side) in refs.iter().zip(&scratch.sides) {
+                        if !keep(r) {
+                            continue;
+                        }
+                        if side & 1 != 0 {
+                            left.push(*r);
+                        }
+                        if side & 2 != 0 {
+                            right.push(*r);
+                        }
                     }
                 }
                 split_box(&bounds, axis, pos)
@@ -486,10 +529,20 @@ impl RayMap {
                 (bounds, bounds)
             }
         };
-        let dirs = [
-            dir_bounds(left.iter().map(|r| r.seg.d)),
-            dir_bounds(right.iter().map(|r| r.seg.d)),
-        ];
+        // Minima and maxima: the same bounds in any order.
+        let dirs_of = |refs: &[LeafRay]| {
+            if refs.len() >= PARALLEL_SPLIT_REFS {
+                refs.par_chunks(PARALLEL_SPLIT_REFS / 4)
+                    .map(|c| dir_bounds(c.iter().map(|r| r.seg.d)))
+                    .reduce(
+                        || dir_bounds(std::iter::empty()),
+                        |a, b| (a.0.min(b.0), a.1.max(b.1)),
+                    )
+            } else {
+                dir_bounds(refs.iter().map(|r| r.seg.d))
+            }
+        };
+        let dirs = [dirs_of(&left), dirs_of(&right)];
         PreparedSplit {
             plan,
             boxes,

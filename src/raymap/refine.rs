@@ -270,7 +270,8 @@ mod tests {
 
     #[test]
     fn refining_large_leaves_bounds_every_leaf_and_keeps_box_answers() {
-        let store = store(6000);
+        // Enough rays that the top splits run their passes in parallel.
+        let store = store(50_000);
         let root = Aabb::new(Vec3::ZERO, Vec3::ONE);
         let settings = RayMapSettings {
             max_leaf_rays: 16,
@@ -284,22 +285,36 @@ mod tests {
                 .unwrap();
             pool.install(|| {
                 let mut map = RayMap::new(&store, root, settings);
-                let splits = map.refine_larger_than(&store, 500);
+                let splits = map.refine_larger_than(&store, 2000);
                 (map, splits)
             })
         };
         let (mut map, splits) = run(2);
         map.validate(&store).unwrap();
         assert!(splits >= 8, "{splits} splits");
+        // The same tree on one thread: node by node, the same references in the same order.
         let (one, one_splits) = run(1);
         assert_eq!(one_splits, splits);
-        assert_eq!(one.reference_count(), map.reference_count());
+        let shape = |m: &RayMap| -> Vec<(Option<u32>, Vec<RayKey>)> {
+            m.arena
+                .nodes
+                .iter()
+                .map(|n| match &n.kind {
+                    NodeKind::Leaf { refs, .. } => (None, refs.iter().map(|r| r.key).collect()),
+                    _ => (n.children(), Vec::new()),
+                })
+                .collect()
+        };
+        assert!(
+            shape(&one) == shape(&map),
+            "trees differ with the thread count"
+        );
         // Every leaf is small enough, or no split separates it; split children have room
         // to grow.
         let mut roomy = 0;
         for (i, n) in map.arena.nodes.iter().enumerate() {
             if let NodeKind::Leaf { refs, settled, .. } = &n.kind {
-                assert!(refs.len() <= 500 || *settled, "leaf {i}: {}", refs.len());
+                assert!(refs.len() <= 2000 || *settled, "leaf {i}: {}", refs.len());
                 if i > 0 && refs.len() >= 8 {
                     assert!(refs.capacity() >= refs.len() + refs.len() / 8, "leaf {i}");
                     roomy += 1;
@@ -324,6 +339,6 @@ mod tests {
             assert_eq!(got, want);
         }
         // Nothing to do below the bound.
-        assert_eq!(map.refine_larger_than(&store, 500), 0);
+        assert_eq!(map.refine_larger_than(&store, 2000), 0);
     }
 }

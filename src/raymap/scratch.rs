@@ -44,6 +44,13 @@ impl QueryScratch {
         self.stats
     }
 
+    /// Heap bytes held: the dedupe stamps (8 bytes per store slot once warmed up, up to
+    /// twice that as the array grows by doubling) and the traversal stack.
+    #[must_use]
+    pub fn heap_bytes(&self) -> usize {
+        self.stamps.capacity() * 8 + self.stack.capacity() * 4
+    }
+
     /// Starts a query: new stamp, counters reset.
     pub(crate) fn begin(&mut self) {
         if self.stamp == u32::MAX {
