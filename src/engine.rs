@@ -39,7 +39,8 @@ use crate::dynamic::validate::{
     check_light, check_material, check_mesh, check_placement, check_scene, check_transform,
 };
 use crate::dynamic::{
-    ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes, swept_box,
+    ObjectChange, SceneChanges, StoreDelta, UpdateStats, UpdateTarget, changes, object_boxes,
+    swept_box,
 };
 use crate::error::{Error, Result};
 use crate::frame_cache::{
@@ -343,9 +344,12 @@ impl Engine {
             RayMap::root_box_for(prepared.scene.bounds(), ext),
             map_settings,
         );
-        // Split its largest leaves now, so that the first edits' box queries do not
-        // (docs/benchmarks.md: a first edit's chain of splits from a 10⁶-path root).
-        map.refine_for_box_queries(&store);
+        // Split its largest leaves now, and the leaves around every object as the box
+        // queries of its first edit would, so that the first edit does not split its way
+        // down from the root (docs/benchmarks.md, "First edits").
+        let mut scratch = QueryScratch::default();
+        let root = map.bounds();
+        map.refine_ahead(&store, &object_boxes(&prepared.accel, &root), &mut scratch);
         let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
             .map(ObjectId)
             .collect();
@@ -367,7 +371,7 @@ impl Engine {
             settings,
             store: Arc::new(store),
             map,
-            scratch: QueryScratch::default(),
+            scratch,
             map_restarted: false,
             density: Mutex::new(None),
             edited: false,

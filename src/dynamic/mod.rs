@@ -57,7 +57,7 @@ mod update;
 pub mod validate;
 
 pub use changes::{ObjectChange, SceneChanges};
-pub(crate) use search::swept_box;
+pub(crate) use search::{object_boxes, swept_box};
 pub use stats::{CrossCheck, FrameTimeTails, UpdateStats};
 pub(crate) use update::{StoreDelta, UpdateTarget, update};
 

@@ -25,6 +25,21 @@ fn search_pad(root: &Aabb) -> f32 {
     1e-5 * (1.0 + root.diagonal() + root.min.abs().max(root.max.abs()).max_element())
 }
 
+/// Every object's world bounds, metres, grown as [`swept_box`] grows them, smallest
+/// diagonal first (ties in instance order): the boxes each object's first swept box holds,
+/// around which a new ray map is refined ahead of need ([`RayMap::refine_ahead`]).
+#[must_use]
+pub fn object_boxes(accel: &SceneAccel, root: &Aabb) -> Vec<Aabb> {
+    let pad = Vec3::splat(search_pad(root));
+    let mut boxes: Vec<Aabb> = (0..accel.instance_count())
+        .map(|i| accel.instance_bounds(i))
+        .filter(|b| !b.is_empty())
+        .map(|b| Aabb::new(b.min - pad, b.max + pad))
+        .collect();
+    boxes.sort_by(|a, b| a.diagonal().total_cmp(&b.diagonal()));
+    boxes
+}
+
 /// The swept box of a changed object, metres: its old world bounds ∪ its new ones, grown
 /// by a margin (see [`search_pad`]).
 #[must_use]

@@ -3,11 +3,14 @@
 use std::collections::HashSet;
 use std::time::Instant;
 
+use crate::accel::SceneAccel;
 use crate::dynamic::changes::SceneChanges;
 use crate::dynamic::cuts::Cuts;
 use crate::dynamic::emission::{EmissionInputs, emission_check};
 use crate::dynamic::reshoot::{Reshot, reshoot};
-use crate::dynamic::search::{brute_force, candidates, exact_test, material_test, swept_box};
+use crate::dynamic::search::{
+    brute_force, candidates, exact_test, material_test, object_boxes, swept_box,
+};
 use crate::dynamic::stats::{CrossCheck, UpdateStats};
 use crate::math::Aabb;
 use crate::paths::PathStore;
@@ -46,17 +49,24 @@ fn root_box_holding(map: &RayMap, scene: Aabb) -> Option<Aabb> {
     (!holds).then(|| RayMap::root_box_for(scene.union(root), map.settings().extension))
 }
 
-/// Starts `map` afresh over `store` (a lazy root leaf over `root`, its largest leaves split
-/// as `Engine::new` splits them: [`RayMap::refine_for_box_queries`]). Freeing the old map,
-/// and `garbage` (the old store after a full retrace: 100,000s of allocations, 2–7 ms on
-/// the Cornell box), overlaps the new root's build.
-fn restart_map(map: &mut RayMap, store: &PathStore, root: Aabb, garbage: impl Send) {
+/// Starts `map` afresh over `store` (a lazy root leaf over `root`, refined ahead around the
+/// objects of `accel` as `Engine::new` refines it: [`RayMap::refine_ahead`]). Freeing the old map, and
+/// `garbage` (the old store after a full retrace: 100,000s of allocations, 2–7 ms on the
+/// Cornell box), overlaps the new root's build.
+fn restart_map(
+    map: &mut RayMap,
+    store: &PathStore,
+    root: Aabb,
+    accel: &SceneAccel,
+    scratch: &mut QueryScratch,
+    garbage: impl Send,
+) {
     let settings = *map.settings();
     let old = std::mem::replace(map, RayMap::new(&PathStore::default(), root, settings));
     let (fresh, ()) = rayon::join(
         || {
             let mut map = RayMap::new(store, root, settings);
-            map.refine_for_box_queries(store);
+            map.refine_ahead(store, &object_boxes(accel, &root), scratch);
             map
         },
         move || drop((old, garbage)),
@@ -263,7 +273,7 @@ pub fn update(
         stats.retrace_ms = ms(t);
         let t = Instant::now();
         let root = root_box_holding(map, prepared.scene.bounds()).unwrap_or(map.bounds());
-        restart_map(map, store, root, old_store);
+        restart_map(map, store, root, &prepared.accel, scratch, old_store);
         stats.map_rebuilt = true;
         stats.map_ms = ms(t);
         stats.total_ms = ms(start);
@@ -288,7 +298,7 @@ pub fn update(
         map.patch_rays(store, &reshot.removed, &reshot.added);
     } else {
         let root = grown.unwrap_or(map.bounds());
-        restart_map(map, store, root, ());
+        restart_map(map, store, root, &prepared.accel, scratch, ());
         stats.map_rebuilt = true;
     }
     stats.map_ms = ms(t);

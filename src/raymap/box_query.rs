@@ -53,6 +53,13 @@ const BOX_SPLIT_FACTOR: usize = 1024;
 /// paths no root is that large, and nothing is split ahead.
 const AHEAD_SPLIT_FACTOR: usize = 16 * BOX_SPLIT_FACTOR;
 
+/// Refinement ahead of an engine's first edits around its objects
+/// ([`RayMap::refine_ahead`]) stops once the map holds this many times the references it
+/// held before. Around a small object the splits add little; around a wall or a floor,
+/// which most rays end on, they can add as many references again as the whole map holds
+/// (the Cornell box's floor, at 10⁵ paths: +105 %), for edits that move a wall.
+const AHEAD_REFS_FACTOR: usize = 2;
+
 /// References a box query samples, evenly spaced, from a leaf it may split.
 const SPLIT_SAMPLE: usize = 256;
 
@@ -147,19 +154,19 @@ fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
     inner.min.cmpge(outer.min).all() && inner.max.cmple(outer.max).all()
 }
 
-/// The box traversal shared by the lazy and frozen modes; pushes each ray once, and with
-/// `live_only` only the rays `store` holds.
-fn box_search<A: Access>(
+/// The descent of a box query shared by the lazy and frozen modes: visits (and in the lazy
+/// mode splits, while the map holds fewer than `max_refs` references) the nodes the box
+/// reaches, and returns the test pass's work, (leaf, first reference, end) in traversal
+/// order.
+fn descend<A: Access>(
     acc: &mut A,
     store: &PathStore,
     aabb: &Aabb,
     scratch: &mut QueryScratch,
-    live_only: bool,
-    out: &mut Vec<RayKey>,
-) {
+    max_refs: usize,
+) -> Vec<(u32, usize, usize)> {
     debug_assert!(!aabb.min.is_nan() && !aabb.max.is_nan());
     scratch.begin();
-    // (leaf, first reference, end): the work of the test pass.
     let mut units: Vec<(u32, usize, usize)> = Vec::new();
     // The flag of a node the box overlaps, or `None`.
     let entry = |map: &RayMap, i: u32| {
@@ -177,7 +184,7 @@ fn box_search<A: Access>(
             scratch.stats.nodes_visited += 1;
         } else {
             // A frozen traversal splits nothing: no need to sample.
-            let min_refs = if A::REFINES {
+            let min_refs = if A::REFINES && acc.map().ref_total < max_refs {
                 box_split_min_refs(acc.map(), i, aabb)
             } else {
                 usize::MAX
@@ -203,6 +210,20 @@ fn box_search<A: Access>(
             }
         }
     }
+    units
+}
+
+/// The box query shared by the lazy and frozen modes; pushes each ray once, and with
+/// `live_only` only the rays `store` holds.
+fn box_search<A: Access>(
+    acc: &mut A,
+    store: &PathStore,
+    aabb: &Aabb,
+    scratch: &mut QueryScratch,
+    live_only: bool,
+    out: &mut Vec<RayKey>,
+) {
+    let units = descend(acc, store, aabb, scratch, usize::MAX);
     // Each reached leaf reports the live rays whose entry point into the box it owns
     // (see the module docs), leaves in parallel chunks, gathered in traversal order.
     let map = acc.map();
@@ -257,6 +278,44 @@ impl RayMap {
     /// made.
     pub fn refine_for_box_queries(&mut self, store: &PathStore) -> usize {
         self.refine_larger_than(store, AHEAD_SPLIT_FACTOR * self.settings.max_leaf_rays)
+    }
+
+    /// Refinement ahead of an engine's first edits: [`RayMap::refine_for_box_queries`],
+    /// then [`RayMap::refine_for_boxes`] over `boxes` (metres; the objects' boxes, smallest
+    /// first, whose chains of splits from a large leaf are the longest against the rays
+    /// they meet) while the map holds under [`AHEAD_REFS_FACTOR`] times the references it
+    /// holds after the first pass. Returns the splits made.
+    pub fn refine_ahead(
+        &mut self,
+        store: &PathStore,
+        boxes: &[Aabb],
+        scratch: &mut QueryScratch,
+    ) -> usize {
+        let splits = self.refine_for_box_queries(store);
+        let cap = self.ref_total.saturating_mul(AHEAD_REFS_FACTOR);
+        splits + self.refine_for_boxes(store, boxes, cap, scratch)
+    }
+
+    /// Splits the leaves that lazy box queries over `boxes` (metres), in order, would
+    /// split, testing no ray, and none once the map holds `max_refs` references:
+    /// refinement ahead of queries expected there (the engine passes its objects' boxes,
+    /// which their first swept boxes hold). Returns the splits made.
+    pub fn refine_for_boxes(
+        &mut self,
+        store: &PathStore,
+        boxes: &[Aabb],
+        max_refs: usize,
+        scratch: &mut QueryScratch,
+    ) -> usize {
+        let mut splits = 0;
+        for b in boxes {
+            if self.ref_total >= max_refs {
+                break;
+            }
+            descend(&mut Lazy::begin(self), store, b, scratch, max_refs);
+            splits += scratch.stats.splits as usize;
+        }
+        splits
     }
 
     /// Keys of every ray whose indexed segment meets the closed box `aabb` (metres) into

@@ -341,4 +341,53 @@ mod tests {
         // Nothing to do below the bound.
         assert_eq!(map.refine_larger_than(&store, 2000), 0);
     }
+
+    #[test]
+    fn refining_for_boxes_leaves_their_queries_nothing_to_split_and_keeps_answers() {
+        let store = store(60_000);
+        let root = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let settings = RayMapSettings {
+            max_leaf_rays: 4,
+            ..RayMapSettings::default()
+        };
+        let mut rng = CounterRng::new(Domain::Misc, 11, 0, 0);
+        let boxes: Vec<Aabb> = (0..6)
+            .map(|_| {
+                let c = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                let h = Vec3::splat(0.01 + 0.05 * rng.next_f32());
+                Aabb::new(c - h, c + h)
+            })
+            .collect();
+        let mut scratch = crate::raymap::QueryScratch::default();
+        // A cap at the references held already splits nothing.
+        let mut capped = RayMap::new(&store, root, settings);
+        let held = capped.reference_count();
+        assert_eq!(
+            capped.refine_for_boxes(&store, &boxes, held, &mut scratch),
+            0
+        );
+        assert_eq!(capped.reference_count(), held);
+        // Uncapped, the boxes' own lazy queries then find nothing left to split ...
+        let mut map = RayMap::new(&store, root, settings);
+        let splits = map.refine_for_boxes(&store, &boxes, usize::MAX, &mut scratch);
+        assert!(splits > 0);
+        map.validate(&store).unwrap();
+        let scan = RayMap::new(&store, root, settings);
+        let (mut got, mut want) = (Vec::new(), Vec::new());
+        for b in &boxes {
+            map.rays_in_box(&store, *b, &mut scratch, &mut got);
+            assert_eq!(scratch.stats.splits, 0, "{b:?}");
+            // ... and answer as a scan of every ray does.
+            got.sort_unstable();
+            scan.rays_in_box_frozen(&store, *b, &mut scratch, &mut want);
+            want.sort_unstable();
+            assert!(!want.is_empty());
+            assert_eq!(got, want);
+        }
+        // The cap of `refine_ahead`: at most twice the references, plus one split's worth.
+        let mut ahead = RayMap::new(&store, root, settings);
+        let before = ahead.reference_count();
+        ahead.refine_ahead(&store, &boxes, &mut scratch);
+        assert!(ahead.reference_count() <= 3 * before, "{before}");
+    }
 }
