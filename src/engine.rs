@@ -78,6 +78,12 @@ pub struct EngineSettings {
     /// pose), from which [`Estimate::RestRadius`] takes its radii. Costs a copy of those
     /// rays and a ray map over them; without it that estimate is refused. Off by default.
     pub keep_rest_rays: bool,
+    /// Refine the engine's ray map ahead of the first edits at [`Engine::new`]
+    /// ([`RayMap::refine_ahead`]: the splits every object's first swept-box query would
+    /// make), so that the first edit costs what a later one does. Costs time at
+    /// `Engine::new` (at 10⁶ paths, seconds) and map memory; off for an engine that is
+    /// rendered and never updated. On by default.
+    pub refine_ahead: bool,
 }
 
 impl Default for EngineSettings {
@@ -88,6 +94,7 @@ impl Default for EngineSettings {
             ray_map: RayMapSettings::DEFAULT,
             cross_check: false,
             keep_rest_rays: false,
+            refine_ahead: true,
         }
     }
 }
@@ -348,8 +355,10 @@ impl Engine {
         // queries of its first edit would, so that the first edit does not split its way
         // down from the root (docs/benchmarks.md, "First edits").
         let mut scratch = QueryScratch::default();
-        let root = map.bounds();
-        map.refine_ahead(&store, &object_boxes(&prepared.accel, &root), &mut scratch);
+        if settings.refine_ahead {
+            let root = map.bounds();
+            map.refine_ahead(&store, &object_boxes(&prepared.accel, &root), &mut scratch);
+        }
         let ids: Vec<ObjectId> = (0..prepared.scene.instances.len() as u64)
             .map(ObjectId)
             .collect();
@@ -886,9 +895,10 @@ impl Engine {
         })
     }
 
-    /// The slot of the kept density maps, or `None` while another render holds it. Every
-    /// other lock of a render (the kept frame, the pending changes) is taken only while
-    /// holding this one, so renders never wait for each other.
+    /// The slot of the kept density maps, or `None` while another render holds it. The
+    /// other locks of a render (the kept frame, the pending changes) are taken only while
+    /// holding this one, and the rest rays' map is only tried (`RestRadius::try_map`), so
+    /// renders never wait for each other.
     fn kept_density(&self) -> Option<std::sync::MutexGuard<'_, Option<DensityCache>>> {
         match self.density.try_lock() {
             Ok(guard) => Some(guard),
@@ -1047,12 +1057,32 @@ mod tests {
                 let _held = engine.density.lock().unwrap();
                 engine.render(&camera, &options).unwrap()
             };
+            // The rest rays' map taken as well, or alone (the kept frame then takes in the
+            // update with a rest map of its own): the same image again.
+            let rest = engine.rest.as_ref().unwrap();
+            let both = (estimate == Estimate::RestRadius).then(|| {
+                let _maps = engine.density.lock().unwrap();
+                let _rest = rest.try_map().unwrap();
+                engine.render(&camera, &options).unwrap()
+            });
+            let rest_taken = (estimate == Estimate::RestRadius).then(|| {
+                let _rest = rest.try_map().unwrap();
+                engine.render(&camera, &options).unwrap()
+            });
             let kept = engine.render(&camera, &options).unwrap();
-            assert_eq!(
-                beside.image.first_difference(&kept.image),
-                None,
-                "{estimate:?}"
-            );
+            for other in [Some(&beside), both.as_ref(), rest_taken.as_ref()]
+                .into_iter()
+                .flatten()
+            {
+                assert_eq!(
+                    other.image.first_difference(&kept.image),
+                    None,
+                    "{estimate:?}"
+                );
+            }
+            if let Some(r) = &rest_taken {
+                assert!(!r.frame.as_ref().unwrap().from_scratch);
+            }
             if estimate == Estimate::RestRadius {
                 assert!(beside.frame.as_ref().unwrap().from_scratch);
                 assert!(

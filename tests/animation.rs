@@ -100,13 +100,28 @@ fn state_bits(s: &Scene) -> Vec<u32> {
 }
 
 /// Each example animation and the bundled scene it animates.
-const EXAMPLES: [(&str, &str); 5] = [
+const EXAMPLES: [(&str, &str); 7] = [
     ("cornell-block-slide.json", "cornell-box.gltf"),
     ("cornell-block-lift.json", "cornell-box.gltf"),
     ("glass-sphere-caustics.json", "cornell-glass.gltf"),
     ("turning-light.json", "cornell-box.gltf"),
     ("large-room-crossing.json", "large-room.glb"),
+    ("furnished-door-swing.json", "furnished-room.gltf"),
+    ("open-hall-crossing.json", "open-hall.gltf"),
 ];
+
+#[test]
+fn every_bundled_animation_is_an_example() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("animations");
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let mut listed: Vec<String> = EXAMPLES.iter().map(|(f, _)| f.to_string()).collect();
+    listed.sort();
+    assert_eq!(files, listed);
+}
 
 fn base64(data: &[u8]) -> String {
     const A: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -434,14 +449,15 @@ fn a_frame_applied_alone_equals_the_frames_applied_in_turn() {
     for (file, scene_file) in EXAMPLES {
         let rest = load(&bundled(scene_file));
         let a = Animation::load_file(&example(file), &rest).unwrap();
+        let last = (a.frame_count().unwrap() - 1).min(57);
         let mut sequential = rest.clone();
-        for f in 0..=57 {
+        for f in 0..=last {
             sequential.apply_frame(&a, f);
         }
         let mut alone = rest.clone();
-        alone.apply_frame(&a, 57);
+        alone.apply_frame(&a, last);
         assert_eq!(state_bits(&sequential), state_bits(&alone), "{file}");
-        // And frame 57 differs from the rest pose.
+        // And that frame differs from the rest pose.
         assert_ne!(state_bits(&rest), state_bits(&alone), "{file}");
     }
 }

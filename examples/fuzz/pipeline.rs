@@ -186,6 +186,7 @@ fn animate(rest: Scene, file: Option<&Path>, plan: &Plan) -> Result<String> {
         },
         cross_check: false,
         keep_rest_rays: true,
+        refine_ahead: true,
     };
     // Both estimates: the updatable one on the ray map for odd seeds.
     let estimate = if plan.seed % 2 == 1 && !matches!(plan.integrator, Integrator::PhotonMap) {

@@ -202,6 +202,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         },
         cross_check: false,
         keep_rest_rays: estimate == Estimate::RestRadius,
+        refine_ahead: true,
     };
     let options = RenderOptions {
         image: image.clone(),
@@ -215,20 +216,25 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         estimate,
     };
     // A fresh engine (per frame with --full-retrace, or to verify a frame) of a posed
-    // scene: with the rest-radius estimate it takes the rest pose's rays from `rest`.
+    // scene: with the rest-radius estimate it takes the rest pose's rays from `rest`. It
+    // renders one frame and is never updated, so its map is not refined ahead.
     let fresh_engine = |posed: &raymap::scene::Scene,
                         rest: Option<&raymap::frame_cache::RestRadius>|
      -> anyhow::Result<Engine> {
+        let settings = EngineSettings {
+            refine_ahead: false,
+            ..engine_settings
+        };
         Ok(match rest {
             Some(r) => Engine::with_rest(
                 posed.clone(),
                 EngineSettings {
                     keep_rest_rays: false,
-                    ..engine_settings
+                    ..settings
                 },
                 r.clone(),
             )?,
-            None => Engine::new(posed.clone(), engine_settings)?,
+            None => Engine::new(posed.clone(), settings)?,
         })
     };
 
@@ -267,7 +273,14 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             // The first frame of the run builds its engine (at rest, then posed, or posed).
             let initial = engine.is_none();
             if estimate == Estimate::RestRadius && engine.is_none() && rest_rays.is_none() {
-                let at_rest = Engine::new(rest.clone(), engine_settings)?;
+                // Kept as the run's engine unless every frame gets a fresh one.
+                let at_rest = Engine::new(
+                    rest.clone(),
+                    EngineSettings {
+                        refine_ahead: !a.full_retrace,
+                        ..engine_settings
+                    },
+                )?;
                 rest_rays = at_rest.rest_radius().cloned();
                 if !a.full_retrace {
                     engine = Some(at_rest);

@@ -404,6 +404,7 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
         },
         cross_check: false,
         keep_rest_rays: false,
+        refine_ahead: true,
     };
     let quiet = s.quiet;
 
@@ -423,7 +424,9 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             pose_engine(&mut engine, &posed)?;
             let st = engine.update()?;
             let incremental_ms = ms(t);
-            // Full: what `Engine::new` does, by phase (the scene copy is not timed).
+            // Full: what `Engine::new` does, by phase (the scene copy is not timed), but
+            // for the refinement ahead of the first edits: a fresh map's lazy root, as a
+            // renderer without an update to come would build it.
             let copy = posed.clone();
             let t = Instant::now();
             let prepared = PreparedScene::new(copy);
@@ -456,7 +459,8 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
                 "ratio_full_over_incremental": full_ms / incremental_ms,
                 "suffix_ms": suffix_ms,
                 "suffix_paths": cuts.len(),
-                "incremental_over_suffix": incremental_ms / suffix_ms,
+                // No cut, no bound to compare with (`null`, left out of the median).
+                "incremental_over_suffix": (!cuts.is_empty()).then(|| incremental_ms / suffix_ms),
                 "prepare_ms": prepare_ms,
                 "trace_ms": trace_ms,
                 "map_build_ms": map_build_ms,
@@ -520,7 +524,12 @@ fn update(a: UpdateArgs) -> anyhow::Result<()> {
             "median_incremental_ms": median(&mut column("incremental_ms")),
             "median_full_ms": median(&mut column("full_ms")),
             "median_suffix_ms": median(&mut column("suffix_ms")),
-            "median_incremental_over_suffix": median(&mut column("incremental_over_suffix")),
+            "median_incremental_over_suffix": median(
+                &mut column("incremental_over_suffix")
+                    .into_iter()
+                    .filter(|v| !v.is_nan())
+                    .collect::<Vec<_>>()
+            ),
             "median_affected_fraction": median(&mut column("affected_fraction")),
             "median_search_ms": median(&mut column("search_ms")),
             "median_search_fraction_of_full": median(&mut column("search_fraction_of_full")),

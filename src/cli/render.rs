@@ -160,6 +160,8 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
                     },
                     cross_check: false,
                     keep_rest_rays: true,
+                    // One render, no update.
+                    refine_ahead: false,
                 },
             )?;
             let build_s = t.elapsed().as_secs_f64();

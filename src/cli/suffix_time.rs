@@ -1,5 +1,5 @@
 //! The time of tracing an update's cut suffixes alone, for `raymap bench update`: the
-//! bound an incremental update is measured against (issue 20's "suffix-only" time).
+//! bound an incremental update is measured against: the "suffix-only" time.
 //!
 //! An update cuts each affected path at its first affected ray and reshoots the rest; the
 //! search, exact tests, store edits and map patch come on top of that tracing. Which

@@ -3,14 +3,11 @@
 use std::collections::HashSet;
 use std::time::Instant;
 
-use crate::accel::SceneAccel;
 use crate::dynamic::changes::SceneChanges;
 use crate::dynamic::cuts::Cuts;
 use crate::dynamic::emission::{EmissionInputs, emission_check};
 use crate::dynamic::reshoot::{Reshot, reshoot};
-use crate::dynamic::search::{
-    brute_force, candidates, exact_test, material_test, object_boxes, swept_box,
-};
+use crate::dynamic::search::{brute_force, candidates, exact_test, material_test, swept_box};
 use crate::dynamic::stats::{CrossCheck, UpdateStats};
 use crate::math::Aabb;
 use crate::paths::PathStore;
@@ -49,26 +46,18 @@ fn root_box_holding(map: &RayMap, scene: Aabb) -> Option<Aabb> {
     (!holds).then(|| RayMap::root_box_for(scene.union(root), map.settings().extension))
 }
 
-/// Starts `map` afresh over `store` (a lazy root leaf over `root`, refined ahead around the
-/// objects of `accel` as `Engine::new` refines it: [`RayMap::refine_ahead`]). Freeing the old map, and
-/// `garbage` (the old store after a full retrace: 100,000s of allocations, 2–7 ms on the
-/// Cornell box), overlaps the new root's build.
-fn restart_map(
-    map: &mut RayMap,
-    store: &PathStore,
-    root: Aabb,
-    accel: &SceneAccel,
-    scratch: &mut QueryScratch,
-    garbage: impl Send,
-) {
+/// Starts `map` afresh over `store`: a lazy root leaf over `root`, not refined ahead as
+/// `Engine::new` refines its map. A restart follows an update that replaced most rays;
+/// refining ahead here cost more than the rest of such an update (the turning light, which
+/// retraces every path each frame, at 10⁶ paths: 2.7 s against 1.4 s for the retrace). The
+/// engine's next update scans the fresh map; the one after refines where its boxes are. Freeing the
+/// old map, and `garbage` (the old store after a full retrace: 100,000s of allocations,
+/// 2–7 ms on the Cornell box), overlaps the new root's build.
+fn restart_map(map: &mut RayMap, store: &PathStore, root: Aabb, garbage: impl Send) {
     let settings = *map.settings();
     let old = std::mem::replace(map, RayMap::new(&PathStore::default(), root, settings));
     let (fresh, ()) = rayon::join(
-        || {
-            let mut map = RayMap::new(store, root, settings);
-            map.refine_ahead(store, &object_boxes(accel, &root), scratch);
-            map
-        },
+        || RayMap::new(store, root, settings),
         move || drop((old, garbage)),
     );
     *map = fresh;
@@ -273,7 +262,7 @@ pub fn update(
         stats.retrace_ms = ms(t);
         let t = Instant::now();
         let root = root_box_holding(map, prepared.scene.bounds()).unwrap_or(map.bounds());
-        restart_map(map, store, root, &prepared.accel, scratch, old_store);
+        restart_map(map, store, root, old_store);
         stats.map_rebuilt = true;
         stats.map_ms = ms(t);
         stats.total_ms = ms(start);
@@ -288,9 +277,9 @@ pub fn update(
     stats.rays_added = reshot.added.len() as u64;
     stats.retrace_ms = ms(t);
 
-    // Patch the ray map; or start it afresh (a lazy root leaf, its largest leaves split
-    // ahead, refined again by later queries) when the edit replaced most of the rays (see REBUILD_NUMERATOR), or when
-    // the scene grew out of its root box (rays outside it are not indexed).
+    // Patch the ray map; or start it afresh (a lazy root leaf, refined again by later
+    // queries) when the edit replaced most of the rays (see REBUILD_NUMERATOR), or when the
+    // scene grew out of its root box (rays outside it are not indexed).
     let t = Instant::now();
     let grown = root_box_holding(map, prepared.scene.bounds());
     let replaced = reshot.replaced();
@@ -298,7 +287,7 @@ pub fn update(
         map.patch_rays(store, &reshot.removed, &reshot.added);
     } else {
         let root = grown.unwrap_or(map.bounds());
-        restart_map(map, store, root, &prepared.accel, scratch, ());
+        restart_map(map, store, root, ());
         stats.map_rebuilt = true;
     }
     stats.map_ms = ms(t);

@@ -427,12 +427,26 @@ impl FrameCache {
 
         // 4. Refinement around the new points, then the estimates.
         let t = Instant::now();
-        let mut rest_map = rest.lock();
+        // The shared rest map, or, while another render holds it (perhaps this thread,
+        // re-entered by work stealing from the parallel estimates below), a map of this
+        // render's own: the same radii, and no render waits for another.
+        let (mut shared, mut own);
+        let rest_tree: &mut RayMap = match rest.try_map() {
+            Some(guard) => {
+                shared = guard;
+                &mut shared
+            }
+            None => {
+                own = rest.fresh_map();
+                &mut own
+            }
+        };
+        let mut rest_map = rest.with(rest_tree);
         self.refine(&marks, maps, &mut rest_map, store, changes.is_none());
         stats.refine_ms = ms(t);
         let t = Instant::now();
         let (global_map, caustic_map) = maps.maps();
-        let rest_map = &*rest_map;
+        let rest_map = &rest_map;
         let counts = [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)];
         self.samples
             .par_iter_mut()
@@ -553,7 +567,7 @@ impl FrameCache {
         &self,
         marks: &[AtomicU8],
         maps: &mut DensityCache,
-        rest: &mut RestMap,
+        rest: &mut RestMap<'_>,
         store: &PathStore,
         from_scratch: bool,
     ) {

@@ -9,23 +9,36 @@
 //! or not a surface was there at rest). A point of a later frame takes its radius from
 //! the same rest rays, so a from-scratch render of that frame gets the same radius.
 
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError, TryLockError};
 
 use crate::math::{Aabb, Vec3};
 use crate::paths::PathStore;
-use crate::raymap::{KnnQuery, KnnState, Neighbor, RayMap};
+use crate::raymap::{KnnQuery, KnnState, Neighbor, RayMap, RayMapSettings};
 use crate::render::is_global;
 
 /// The rest pose's indirect rays and a lazily refined ray map over them, shared by every
 /// engine of one animation (a fresh engine per frame reuses its rest rays).
 #[derive(Clone, Debug)]
-pub struct RestRadius(Arc<Mutex<RestMap>>);
+pub struct RestRadius(Arc<RestShared>);
 
-/// The rest rays and their map.
+/// The rest rays, read only, and their shared map, which renders refine.
 #[derive(Debug)]
-pub(crate) struct RestMap {
-    pub store: PathStore,
-    pub map: RayMap,
+struct RestShared {
+    store: PathStore,
+    /// Bounds of the rest scene, metres.
+    bounds: Aabb,
+    /// The map's settings, kept for maps of a render's own ([`RestRadius::fresh_map`]).
+    settings: RayMapSettings,
+    map: Mutex<RayMap>,
+}
+
+/// The rest rays and a map over them, for one render: the shared map, or one of its own.
+/// Any map over the same rays gives the same radii: kNN answers do not depend on how the
+/// tree was refined.
+#[derive(Debug)]
+pub(crate) struct RestMap<'a> {
+    pub store: &'a PathStore,
+    pub map: &'a mut RayMap,
     /// Bounds of the rest scene, metres.
     pub bounds: Aabb,
 }
@@ -37,54 +50,76 @@ impl RestRadius {
     #[must_use]
     pub fn new(store: &PathStore, bounds: Aabb, extension: f32) -> Self {
         let rays = store.subset(is_global);
-        let map = RayMap::new(
-            &rays,
-            RayMap::root_box_for(bounds, extension),
-            crate::raymap::RayMapSettings {
-                extension,
-                ..crate::raymap::RayMapSettings::DEFAULT
-            },
-        );
-        RestRadius(Arc::new(Mutex::new(RestMap {
+        let settings = RayMapSettings {
+            extension,
+            ..RayMapSettings::DEFAULT
+        };
+        let map = RayMap::new(&rays, RayMap::root_box_for(bounds, extension), settings);
+        RestRadius(Arc::new(RestShared {
             store: rays,
-            map,
             bounds,
-        })))
+            settings,
+            map: Mutex::new(map),
+        }))
     }
 
     /// Heap bytes of the rest rays and their map (shared by every engine holding them).
     #[must_use]
     pub fn heap_bytes(&self) -> usize {
-        let rest = self.lock();
-        rest.store.heap_bytes() + rest.map.memory_bytes()
+        self.0.store.heap_bytes() + self.lock().memory_bytes()
     }
 
     /// The extension the rest map indexes its rays with, metres.
     #[must_use]
     pub fn extension(&self) -> f32 {
-        self.lock().map.settings().extension
+        self.0.settings.extension
     }
 
     /// Indirect rays kept.
     #[must_use]
     pub fn ray_count(&self) -> usize {
-        self.lock().store.ray_count()
+        self.0.store.ray_count()
     }
 
     /// Bytes held: the rays (slot and key) and the map.
     #[must_use]
     pub fn bytes(&self) -> usize {
-        let m = self.lock();
-        m.store.ray_count() * (std::mem::size_of::<crate::paths::StoredRay>() + 8)
-            + m.map.memory_bytes()
+        self.0.store.ray_count() * (std::mem::size_of::<crate::paths::StoredRay>() + 8)
+            + self.lock().memory_bytes()
     }
 
-    pub(crate) fn lock(&self) -> MutexGuard<'_, RestMap> {
-        self.0.lock().unwrap_or_else(PoisonError::into_inner)
+    fn lock(&self) -> MutexGuard<'_, RayMap> {
+        self.0.map.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// The shared map, or `None` while another render holds it. A render that finds it
+    /// taken uses a map of its own ([`RestRadius::fresh_map`]) instead of waiting: the
+    /// holder may be its own thread, which work stealing re-entered from a parallel job.
+    pub(crate) fn try_map(&self) -> Option<MutexGuard<'_, RayMap>> {
+        match self.0.map.try_lock() {
+            Ok(guard) => Some(guard),
+            Err(TryLockError::Poisoned(e)) => Some(e.into_inner()),
+            Err(TryLockError::WouldBlock) => None,
+        }
+    }
+
+    /// A new lazy map over the rest rays, as [`RestRadius::new`] builds it.
+    pub(crate) fn fresh_map(&self) -> RayMap {
+        let root = RayMap::root_box_for(self.0.bounds, self.0.settings.extension);
+        RayMap::new(&self.0.store, root, self.0.settings)
+    }
+
+    /// The rest rays with `map`, one of theirs.
+    pub(crate) fn with<'a>(&'a self, map: &'a mut RayMap) -> RestMap<'a> {
+        RestMap {
+            store: &self.0.store,
+            map,
+            bounds: self.0.bounds,
+        }
     }
 }
 
-impl RestMap {
+impl RestMap<'_> {
     /// The cap on radii, metres: a twentieth of the rest scene's diagonal.
     pub fn radius_cap(&self) -> f32 {
         (0.05 * self.bounds.diagonal()).max(1e-6)
@@ -101,14 +136,14 @@ impl RestMap {
         };
         // Coherent: `state` warm-starts from the previous query's answer (the same answer
         // as a cold query; samples come in tile order, so neighbours follow each other).
-        self.map.knn_coherent_frozen(&self.store, &q, state, found);
+        self.map.knn_coherent_frozen(self.store, &q, state, found);
         kth_or_cap(found, q.k, cap)
     }
 
     /// Refines the map around `points`, in parallel.
     pub fn refine_around(&mut self, points: &[Vec3]) {
         if self.store.ray_count() > 0 {
-            self.map.refine_around(&self.store, points);
+            self.map.refine_around(self.store, points);
         }
     }
 
@@ -124,7 +159,7 @@ impl RestMap {
             max_distance: cap,
             ..*q
         };
-        self.map.knn(&self.store, &q, state, found);
+        self.map.knn(self.store, &q, state, found);
         kth_or_cap(found, q.k, cap)
     }
 }

@@ -41,24 +41,26 @@ use rayon::prelude::*;
 /// animations' updates came out the same within the noise.
 const BOX_SPLIT_FACTOR: usize = 1024;
 
-/// [`RayMap::refine_for_box_queries`] splits leaves holding more than this many times
-/// [`super::RayMapSettings::max_leaf_rays`] references (2^20 at the default). A box
-/// query's first splits from an unrefined root are a chain of copies of millions of
-/// references: in the large room at 10⁶ paths (3.85 million rays), nine splits took the
-/// first edit's search 0.6–1.8 s against 1–2 ms later. Splitting ahead to 2^20 takes nine
-/// splits at `Engine::new` (about 1 s, the map growing from 3.85 to 8.4 million
-/// references) and leaves the first edit six splits (70 ms). Splitting ahead to 65,536
-/// ([`BOX_SPLIT_FACTOR`], where box queries stop splitting) took 643 splits, 2.8 s and
-/// 33.6 million references: long rays are copied into every leaf they cross. At 10⁵
-/// paths no root is that large, and nothing is split ahead.
-const AHEAD_SPLIT_FACTOR: usize = 16 * BOX_SPLIT_FACTOR;
-
 /// Refinement ahead of an engine's first edits around its objects
 /// ([`RayMap::refine_ahead`]) stops once the map holds this many times the references it
-/// held before. Around a small object the splits add little; around a wall or a floor,
-/// which most rays end on, they can add as many references again as the whole map holds
-/// (the Cornell box's floor, at 10⁵ paths: +105 %), for edits that move a wall.
-const AHEAD_REFS_FACTOR: usize = 2;
+/// held before, which bounds the map at about 3 × 40 bytes per indexed ray after
+/// `Engine::new` at any scale. A box query's first splits from an unrefined root are a
+/// chain of copies of millions of references: in the large room at 10⁶ paths, nine splits
+/// took the first edit's search 0.6–1.8 s against 1–2 ms later. Around a small object the
+/// splits ahead add little; around a wall or a floor, which most rays end on, they can add
+/// as many references again as the whole map holds (the Cornell box's floor, at 10⁵
+/// paths: +105 %). `raymap bench update`, frames 0–5, one run each; first edit / p50 of
+/// the later frames, ray-map bytes per stored ray, and the later frames' p50: at 10⁶ paths
+/// a cap of twice the references gave 2.94 and 1.42 (large room, block slide), 89 and 90
+/// B, 49.5 and 404 ms; three times 1.01 and 1.31, 123 and 124 B, 44.3 and 450 ms; at 10⁵
+/// three times 0.99 and 1.07, 113 and 109 B. Splitting every leaf of more than 2^20
+/// references first, unconditionally, and then the boxes up to twice the references that
+/// left, gave 1.16 and 1.02, 153 and 171 B, 48.1 and 492 ms, and at 4 × 10⁶ paths 270 B
+/// per ray, the block slide's patch then filtering 93 million references a frame (1.8–3.4
+/// s). With half as many again (at 10⁵ paths) the large room's crossing sphere, which comes
+/// after its sixteen smaller spheres, was left unrefined (4.4, against 1.25 with twice),
+/// and so it was when every object's splits went level by level (4.9).
+const AHEAD_REFS_FACTOR: usize = 3;
 
 /// References a box query samples, evenly spaced, from a leaf it may split.
 const SPLIT_SAMPLE: usize = 256;
@@ -129,7 +131,7 @@ impl OwnerTest {
 /// [`BOX_SPLIT_FACTOR`] leaves' worth when fewer than 1/[`SPLIT_MET_FRACTION`] of an even
 /// sample of them meet the box, else none (`usize::MAX`).
 fn box_split_min_refs(map: &RayMap, i: u32, aabb: &Aabb) -> usize {
-    let min_refs = BOX_SPLIT_FACTOR * map.settings.max_leaf_rays;
+    let min_refs = BOX_SPLIT_FACTOR.saturating_mul(map.settings.max_leaf_rays);
     let NodeKind::Leaf { refs, .. } = &map.arena.nodes[i as usize].kind else {
         return min_refs;
     };
@@ -272,28 +274,19 @@ fn box_search<A: Access>(
 }
 
 impl RayMap {
-    /// Splits every leaf holding more than [`AHEAD_SPLIT_FACTOR`] leaves' worth of
-    /// references, level by level in parallel: refinement ahead of the box queries, so
-    /// that the first edit does not split its way down from the root. Returns the splits
-    /// made.
-    pub fn refine_for_box_queries(&mut self, store: &PathStore) -> usize {
-        self.refine_larger_than(store, AHEAD_SPLIT_FACTOR * self.settings.max_leaf_rays)
-    }
-
-    /// Refinement ahead of an engine's first edits: [`RayMap::refine_for_box_queries`],
-    /// then [`RayMap::refine_for_boxes`] over `boxes` (metres; the objects' boxes, smallest
-    /// first, whose chains of splits from a large leaf are the longest against the rays
-    /// they meet) while the map holds under [`AHEAD_REFS_FACTOR`] times the references it
-    /// holds after the first pass. Returns the splits made.
+    /// Refinement ahead of an engine's first edits, so that the first edit does not split
+    /// its way down from the root: [`RayMap::refine_for_boxes`] over `boxes` (metres; the
+    /// objects' boxes, smallest first, whose chains of splits from a large leaf are the
+    /// longest against the rays they meet) until the map holds [`AHEAD_REFS_FACTOR`] times
+    /// the references it held. Returns the splits made.
     pub fn refine_ahead(
         &mut self,
         store: &PathStore,
         boxes: &[Aabb],
         scratch: &mut QueryScratch,
     ) -> usize {
-        let splits = self.refine_for_box_queries(store);
         let cap = self.ref_total.saturating_mul(AHEAD_REFS_FACTOR);
-        splits + self.refine_for_boxes(store, boxes, cap, scratch)
+        self.refine_for_boxes(store, boxes, cap, scratch)
     }
 
     /// Splits the leaves that lazy box queries over `boxes` (metres), in order, would

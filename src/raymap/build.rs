@@ -532,12 +532,18 @@ impl RayMap {
         // Minima and maxima: the same bounds in any order.
         let dirs_of = |refs: &[LeafRay]| {
             if refs.len() >= PARALLEL_SPLIT_REFS {
-                refs.par_chunks(PARALLEL_SPLIT_REFS / 4)
+                // Chunks' bounds combined in chunk order, not in rayon's reduction tree:
+                // min and max pick between -0 and +0 by order, and the tree's grouping
+                // depends on the thread count.
+                let chunks: Vec<_> = refs
+                    .par_chunks(PARALLEL_SPLIT_REFS / 4)
                     .map(|c| dir_bounds(c.iter().map(|r| r.seg.d)))
-                    .reduce(
-                        || dir_bounds(std::iter::empty()),
-                        |a, b| (a.0.min(b.0), a.1.max(b.1)),
-                    )
+                    .collect();
+                chunks
+                    .into_iter()
+                    .fold(dir_bounds(std::iter::empty()), |a, b| {
+                        (a.0.min(b.0), a.1.max(b.1))
+                    })
             } else {
                 dir_bounds(refs.iter().map(|r| r.seg.d))
             }

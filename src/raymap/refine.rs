@@ -93,12 +93,21 @@ impl RayMap {
             NodeKind::Leaf { refs, .. } => refs.len() > max_refs,
             _ => false,
         };
-        if !large(self, 0) {
+        // Every large leaf of the tree as it stands (a fresh map's is its root).
+        let mut frontier: Vec<u32> = Vec::new();
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            match self.arena.nodes[i as usize].children() {
+                Some(c) => stack.extend([c + 1, c]),
+                None if large(self, i) => frontier.push(i),
+                None => {}
+            }
+        }
+        if frontier.is_empty() {
             return 0;
         }
         self.begin_epoch();
         let mut splits = 0;
-        let mut frontier: Vec<u32> = vec![0];
         while !frontier.is_empty() {
             let map = &*self;
             let outcomes: Vec<SplitOutcome> = frontier
@@ -295,13 +304,25 @@ mod tests {
         // The same tree on one thread: node by node, the same references in the same order.
         let (one, one_splits) = run(1);
         assert_eq!(one_splits, splits);
-        let shape = |m: &RayMap| -> Vec<(Option<u32>, Vec<RayKey>)> {
+        type Shape = (Option<u32>, Vec<u32>, Vec<RayKey>);
+        let shape = |m: &RayMap| -> Vec<Shape> {
             m.arena
                 .nodes
                 .iter()
-                .map(|n| match &n.kind {
-                    NodeKind::Leaf { refs, .. } => (None, refs.iter().map(|r| r.key).collect()),
-                    _ => (n.children(), Vec::new()),
+                .map(|n| {
+                    // Boxes and direction bounds bit for bit (the sign of a zero too).
+                    let [a, b] = [n.bounds.min, n.bounds.max];
+                    let (d0, d1) = (n.dir_min, n.dir_max);
+                    let bits = [a, b, d0, d1]
+                        .iter()
+                        .flat_map(|v| v.to_array().map(f32::to_bits))
+                        .collect();
+                    match &n.kind {
+                        NodeKind::Leaf { refs, .. } => {
+                            (None, bits, refs.iter().map(|r| r.key).collect())
+                        }
+                        _ => (n.children(), bits, Vec::new()),
+                    }
                 })
                 .collect()
         };
@@ -338,8 +359,16 @@ mod tests {
             assert!(!want.is_empty());
             assert_eq!(got, want);
         }
-        // Nothing to do below the bound.
+        // Nothing to do below the bound; on a map already split, the leaves above a lower
+        // one are found wherever they are.
         assert_eq!(map.refine_larger_than(&store, 2000), 0);
+        assert!(map.refine_larger_than(&store, 500) > 0);
+        map.validate(&store).unwrap();
+        for n in &map.arena.nodes {
+            if let NodeKind::Leaf { refs, settled, .. } = &n.kind {
+                assert!(refs.len() <= 500 || *settled, "{}", refs.len());
+            }
+        }
     }
 
     #[test]
@@ -384,10 +413,12 @@ mod tests {
             assert!(!want.is_empty());
             assert_eq!(got, want);
         }
-        // The cap of `refine_ahead`: at most twice the references, plus one split's worth.
+        // The cap of `refine_ahead`: three times the references, plus what the split that
+        // passed it added (no more than the map held).
         let mut ahead = RayMap::new(&store, root, settings);
         let before = ahead.reference_count();
         ahead.refine_ahead(&store, &boxes, &mut scratch);
-        assert!(ahead.reference_count() <= 3 * before, "{before}");
+        assert!(ahead.reference_count() <= 6 * before, "{before}");
+        assert!(ahead.reference_count() > before);
     }
 }
