@@ -290,10 +290,9 @@ impl Engine {
     /// so that [`Estimate::RestRadius`] renders of this engine's scene equal those of the
     /// engine the rest rays came from — a fresh engine per frame of one animation.
     ///
-    /// Engines sharing rest rays render one at a time: a render holds the rest rays' lock
-    /// while it refines and reads them (in parallel), so two such renders must not be
-    /// started from inside one rayon pool at once (one could wait on the other's lock
-    /// from a worker the other needs).
+    /// Engines sharing rest rays may render at once: a render that finds the shared rest
+    /// map taken gathers from a map of its own over the same rays, with the same image
+    /// ([`RestRadius`]).
     ///
     /// # Errors
     /// As [`Engine::new`], and [`Error::InvalidSetting`] when the rest rays were indexed
@@ -351,9 +350,9 @@ impl Engine {
             RayMap::root_box_for(prepared.scene.bounds(), ext),
             map_settings,
         );
-        // Split its largest leaves now, and the leaves around every object as the box
-        // queries of its first edit would, so that the first edit does not split its way
-        // down from the root (docs/benchmarks.md, "First edits").
+        // Split the leaves around every object as the box queries of its first edit would,
+        // so that the first edit does not split its way down from the root
+        // (docs/benchmarks.md, "At scale": first edits).
         let mut scratch = QueryScratch::default();
         if settings.refine_ahead {
             let root = map.bounds();
@@ -1081,7 +1080,9 @@ mod tests {
                 );
             }
             if let Some(r) = &rest_taken {
-                assert!(!r.frame.as_ref().unwrap().from_scratch);
+                // It took in the update, gathering new points' radii from its own map.
+                let stats = r.frame.as_ref().unwrap();
+                assert!(!stats.from_scratch && stats.gathered > 0, "{stats:?}");
             }
             if estimate == Estimate::RestRadius {
                 assert!(beside.frame.as_ref().unwrap().from_scratch);

@@ -215,14 +215,15 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
         radius_extension: s.radius_extension(),
         estimate,
     };
-    // A fresh engine (per frame with --full-retrace, or to verify a frame) of a posed
-    // scene: with the rest-radius estimate it takes the rest pose's rays from `rest`. It
-    // renders one frame and is never updated, so its map is not refined ahead.
+    // A fresh engine (the run's, per frame with --full-retrace, or to verify a frame) of a
+    // posed scene: with the rest-radius estimate it takes the rest pose's rays from
+    // `rest`. Its map is refined ahead only when later frames will update it.
     let fresh_engine = |posed: &raymap::scene::Scene,
-                        rest: Option<&raymap::frame_cache::RestRadius>|
+                        rest: Option<&raymap::frame_cache::RestRadius>,
+                        updated_later: bool|
      -> anyhow::Result<Engine> {
         let settings = EngineSettings {
-            refine_ahead: false,
+            refine_ahead: updated_later,
             ..engine_settings
         };
         Ok(match rest {
@@ -292,7 +293,11 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
                     let st = e.update()?;
                     (e, Some(st), edits)
                 }
-                _ => (fresh_engine(&posed, rest_rays.as_ref())?, None, 0),
+                _ => (
+                    fresh_engine(&posed, rest_rays.as_ref(), !a.full_retrace)?,
+                    None,
+                    0,
+                ),
             };
             let update_ms = ms(t);
             let total_paths = e.store().path_count() as u64;
@@ -307,7 +312,7 @@ pub fn run(a: AnimateArgs) -> anyhow::Result<()> {
             let img = &rendered.image;
             // --verify: the photon paths and the image against a fresh engine's.
             let verified = if a.verify {
-                let fresh = fresh_engine(&posed, rest_rays.as_ref())?;
+                let fresh = fresh_engine(&posed, rest_rays.as_ref(), false)?;
                 if let Some(d) = e.store().first_difference(fresh.store()) {
                     anyhow::bail!(
                         "frame {frame} (t = {time} s): the engine's photon paths differ from a full retrace ({d})"

@@ -64,6 +64,7 @@ impl RestRadius {
     }
 
     /// Heap bytes of the rest rays and their map (shared by every engine holding them).
+    /// Waits for a render that holds the map; not to be called from inside one.
     #[must_use]
     pub fn heap_bytes(&self) -> usize {
         self.0.store.heap_bytes() + self.lock().memory_bytes()

@@ -43,8 +43,9 @@ const BOX_SPLIT_FACTOR: usize = 1024;
 
 /// Refinement ahead of an engine's first edits around its objects
 /// ([`RayMap::refine_ahead`]) stops once the map holds this many times the references it
-/// held before, which bounds the map at about 3 × 40 bytes per indexed ray after
-/// `Engine::new` at any scale. A box query's first splits from an unrefined root are a
+/// held before: after `Engine::new` the map holds about 3 × 40 bytes per indexed ray at any
+/// scale (the split that passes the cap may add up to its leaf's references again, and the
+/// frames' own lazy splits add more later). A box query's first splits from an unrefined root are a
 /// chain of copies of millions of references: in the large room at 10⁶ paths, nine splits
 /// took the first edit's search 0.6–1.8 s against 1–2 ms later. Around a small object the
 /// splits ahead add little; around a wall or a floor, which most rays end on, they can add
@@ -57,7 +58,7 @@ const BOX_SPLIT_FACTOR: usize = 1024;
 /// references first, unconditionally, and then the boxes up to twice the references that
 /// left, gave 1.16 and 1.02, 153 and 171 B, 48.1 and 492 ms, and at 4 × 10⁶ paths 270 B
 /// per ray, the block slide's patch then filtering 93 million references a frame (1.8–3.4
-/// s). With half as many again (at 10⁵ paths) the large room's crossing sphere, which comes
+/// s). With a cap of 1.5 times (at 10⁵ paths) the large room's crossing sphere, which comes
 /// after its sixteen smaller spheres, was left unrefined (4.4, against 1.25 with twice),
 /// and so it was when every object's splits went level by level (4.9).
 const AHEAD_REFS_FACTOR: usize = 3;

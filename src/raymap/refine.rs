@@ -7,8 +7,7 @@
 //! count. Queries then find most of the refinement they need done, and split lazily only
 //! what is left (leaves next to the points). Answers never depend on the tree's shape (kNN
 //! ties are broken by ray, not by traversal order), so neither do images. The same level
-//! by level splitting refines a map's largest leaves ahead of box queries
-//! ([`RayMap::refine_larger_than`]).
+//! by level splitting bounds the size of every leaf ([`RayMap::refine_larger_than`]).
 
 use rayon::prelude::*;
 
