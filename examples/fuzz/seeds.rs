@@ -76,6 +76,8 @@ const ANIMATION_SCENES: &[(&str, &str)] = &[
     ("glass-sphere-caustics.json", "cornell-glass.gltf"),
     ("turning-light.json", "cornell-box.gltf"),
     ("large-room-crossing.json", "large-room.glb"),
+    ("furnished-door-swing.json", "furnished-room.gltf"),
+    ("open-hall-crossing.json", "open-hall.gltf"),
 ];
 
 /// Files of `dir` with extension `ext`, sorted by name.
